@@ -1,0 +1,183 @@
+"""The command line: thin click commands over the library, exceptions mapped to exit codes."""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from functools import wraps
+
+import click
+
+from ltlplan.exceptions import InputError, LtlplanError
+
+EXIT_BY_CLASS = {"feasible": 0, "infeasible": 1, "possibly_feasible": 3}
+
+
+def _stderr(text: str) -> None:
+    click.echo(text, err=True)
+
+
+def _guarded(command):
+    """Run a command, turning ltlplan's exceptions into messages and exit codes."""
+
+    @wraps(command)
+    def run(*args, **kwargs):
+        debug = click.get_current_context().find_root().params.get("debug", False)
+        try:
+            return command(*args, **kwargs)
+        except InputError as err:
+            _stderr(f"error: {err}")
+            if err.detail:
+                _stderr(err.detail)
+            sys.exit(2)
+        except LtlplanError as err:
+            _stderr(f"error: {err}")
+            sys.exit(err.exit_code)
+        except (click.exceptions.Exit, click.ClickException, SystemExit, KeyboardInterrupt):
+            raise
+        except Exception as err:  # noqa: BLE001 - the last resort must catch everything
+            if debug:
+                traceback.print_exc()
+            _stderr(
+                f"internal error: {type(err).__name__}: {err}; please report it with the "
+                "workspace and command"
+                + ("" if debug else " (run with --debug for the traceback)")
+            )
+            sys.exit(4)
+
+    return run
+
+
+def _console():
+    from rich.console import Console
+
+    return Console()
+
+
+def _print_json(data) -> None:
+    from ltlplan.export.files import dumps
+
+    click.echo(dumps(data))
+
+
+def _warn(warnings) -> None:
+    for w in warnings:
+        _stderr(f"warning: {w}")
+
+
+def _summary(title: str, rows: list[tuple[str, str]]) -> None:
+    from rich.table import Table
+
+    table = Table(title=title, show_header=False, title_justify="left")
+    table.add_column(style="bold")
+    table.add_column()
+    for key, value in rows:
+        table.add_row(key, value)
+    _console().print(table)
+
+
+def _fmt_cost(value) -> str:
+    return "-" if value is None else f"{value:.4g}"
+
+
+spec_options = [
+    click.option("--spec", "spec_file", type=click.Path(dir_okay=False),
+                 help="A specs/*.ltl file with one formula (# comments)."),
+    click.option("--formula", help="The LTL formula, e.g. 'G !obs & F goal'."),
+]
+
+
+def with_spec(command):
+    for option in reversed(spec_options):
+        command = option(command)
+    return command
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--debug", is_flag=True, help="Show the traceback of an internal error.")
+@click.version_option(package_name="ltlplan")
+def main(debug: bool) -> None:
+    """Plan and fly LTL missions for aerial robots on a YAML workspace."""
+
+
+@main.command()
+@click.argument("workspace", type=click.Path(dir_okay=False))
+@with_spec
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_guarded
+def check(workspace, spec_file, formula, as_json):
+    """Can the mission be done on this site? Exit 0 feasible, 1 infeasible, 3 possibly."""
+    from ltlplan.main import check as run_check
+
+    result = run_check(workspace, formula=formula, spec_file=spec_file)
+    _warn(result.warnings)
+    if as_json:
+        _print_json(result.to_dict())
+    else:
+        d = result.discrete
+        _summary(f"ltlplan check {workspace}", [
+            ("classification", result.classification),
+            ("reason", result.reason),
+            ("formula", d["formula"]),
+            ("automaton", f"{d['automaton']['states']} states"),
+            ("product", f"{d['product']['states']} states, {d['product']['edges']} edges"),
+            ("time", f"{d['timings']['total']:.3f} s"),
+        ])
+    sys.exit(EXIT_BY_CLASS[result.classification])
+
+
+@main.command()
+@click.argument("workspace", type=click.Path(dir_okay=False))
+@with_spec
+@click.option("--alpha", type=float, default=1.0, show_default=True,
+              help="Weight of the suffix cost: cost = prefix + alpha * suffix.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False),
+              help="Write the waypoints to this file.")
+@click.option("--format", "fmt", type=click.Choice(["csv", "json"]),
+              help="Format of -o (default: from the file's suffix).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_guarded
+def plan(workspace, spec_file, formula, alpha, output, fmt, as_json):
+    """The optimal plan: prefix and repeated suffix, as waypoints. Exit codes as check."""
+    from ltlplan.export.waypoints import format_for, write_waypoints
+    from ltlplan.main import plan as run_plan
+
+    out_format = format_for(output, fmt) if output else None
+    result = run_plan(workspace, formula=formula, spec_file=spec_file, alpha=alpha)
+    _warn(result.warnings)
+    if output and result.lasso is not None:
+        write_waypoints(output, result.waypoints, out_format)
+    elif output:
+        _stderr(f"note: no plan, so {output} was not written")
+    if as_json:
+        _print_json(result.to_dict())
+    else:
+        _summary(f"ltlplan plan {workspace}", [
+            ("classification", result.classification),
+            ("reason", result.reason),
+            ("formula", result.formula),
+            ("cost", (f"{_fmt_cost(result.cost)} (prefix {_fmt_cost(result.prefix_cost)}, "
+                     f"suffix {_fmt_cost(result.suffix_cost)}, alpha {result.alpha:g})")),
+            ("run", (f"{len(result.prefix)} prefix + {len(result.suffix)} suffix states, "
+                    f"{len(result.waypoints)} waypoints")),
+            ("automaton", f"{result.automaton['states']} states"),
+            ("product", f"{result.product['states']} states, {result.product['edges']} edges"),
+            ("time", f"{result.timings['total']:.3f} s"),
+        ] + ([("written", output)] if output and result.lasso is not None else []))
+    sys.exit(EXIT_BY_CLASS[result.classification])
+
+
+@main.command()
+@click.option("--formula", required=True, help="The LTL formula.")
+@click.option("--format", "fmt", type=click.Choice(["hoa", "dot", "text"]), default="text",
+              show_default=True)
+@_guarded
+def automaton(formula, fmt):
+    """Print Spot's state-based Büchi automaton of a formula."""
+    from ltlplan.interfaces import spot as spot_tool
+
+    click.echo(spot_tool.automaton_text(spot_tool.parse_formula(formula, "--formula"), fmt))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,474 @@
+"""Batched tiny convex QPs for the CBF closed loop.
+
+Every Monte-Carlo rollout solves, at every time step, a QP of the form::
+
+    minimise   sum_k w_k (x_k - x0_k)^2
+    subject to A x <= b
+
+with n = 2 (the CBF-QP in the look-ahead velocity) or n = 3 (the relaxed mode
+with a slack variable).  The rollouts advance in lockstep, so the QPs arrive as
+a batch and are solved together.
+
+Two backends sit behind :func:`solve_qp_batch`:
+
+``"fast"``
+    Exact active-set enumeration, vectorised over the batch with numpy.
+``"cvxpy"``
+    The reference: one parametrised cvxpy problem per shape, solved by Clarabel.
+
+:func:`max_min_rate_batch` is the last-resort fallback when even the relaxed
+QP is infeasible: the input in a box that maximises the smallest barrier rate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+from itertools import combinations
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+__all__ = ["BACKENDS", "QPBatchResult", "max_min_rate_batch", "solve_qp_batch"]
+
+#: Names accepted by the ``backend`` argument of :func:`solve_qp_batch`.
+BACKENDS: tuple[str, ...] = ("fast", "cvxpy")
+
+# Element budget of the largest float64 temporary per chunk (~16 MB), so that
+# B = 10_000, m = 12, n = 3 never materialises all candidates at once.
+_CHUNK_ELEMS = 1 << 21
+
+# Rows are normalised to unit length, so this bounds |sin| of the angle between
+# two rows (or the volume spanned by three).  Below it the subset's face would
+# lie ~1/_DEGENERATE away and be pure rounding noise; the enumeration stays
+# complete without it because a linearly independent subset reaches the same
+# optimum.
+_DEGENERATE = 1e-10
+
+# Candidates of the max-min LP may fall outside the box by rounding only.
+_BOX_SLACK = 1e-9
+
+# Relative margin within which max-min candidates count as equally good.
+_TIE = 1e-12
+
+
+@dataclass(frozen=True)
+class QPBatchResult:
+    """Solutions of a batch of QPs.
+
+    Attributes
+    ----------
+    x : numpy.ndarray
+        ``(B, n)`` minimisers; rows of infeasible problems hold NaN.
+    feasible : numpy.ndarray
+        ``(B,)`` booleans, ``True`` where the QP has a solution.
+    """
+
+    x: np.ndarray
+    feasible: np.ndarray
+
+
+def solve_qp_batch(
+    x0: ArrayLike,
+    A: ArrayLike,
+    b: ArrayLike,
+    weights: ArrayLike | None = None,
+    backend: str = "fast",
+    tol: float = 1e-9,
+) -> QPBatchResult:
+    """Solve ``min sum_k w_k (x_k - x0_k)^2 s.t. A x <= b`` for a batch.
+
+    Parameters
+    ----------
+    x0 : array_like, shape (B, n)
+        Unconstrained targets (e.g. the nominal velocity, with slack 0).
+    A : array_like, shape (B, m, n) or (m, n)
+        Constraint rows; a 2-D array is shared by the whole batch.  Rows of
+        zeros are allowed and mean ``0 <= b``.
+    b : array_like, shape (B, m) or (m,)
+        Right-hand sides.  ``+inf`` disables a row, ``-inf`` makes it
+        unsatisfiable.
+    weights : array_like, shape (n,), optional
+        Positive diagonal weights ``w``; ones when omitted.
+    backend : {"fast", "cvxpy"}
+        ``"fast"`` (n <= 3) enumerates active sets exactly, vectorised over
+        the batch; ``"cvxpy"`` solves each QP with Clarabel through cvxpy.
+    tol : float
+        Feasibility tolerance.  The fast backend accepts a row when
+        ``a.x - b <= tol * (1 + |b| + max|x|)`` after scaling the row to unit
+        length (in weight-scaled coordinates); the cvxpy backend hands ``tol``
+        to Clarabel as its feasibility and duality-gap tolerance.
+
+    Returns
+    -------
+    QPBatchResult
+        ``x`` of shape ``(B, n)`` (NaN rows where infeasible) and ``feasible``
+        of shape ``(B,)``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown backend, inconsistent shapes, non-positive weights,
+        non-finite ``x0`` or ``A``, NaN in ``b``, or n > 3 with ``"fast"``.
+
+    Examples
+    --------
+    Project the point (2, 2) onto the half-plane x + y <= 2; the second
+    problem asks for x <= -1 and x >= 1 at once:
+
+    >>> import numpy as np
+    >>> res = solve_qp_batch(
+    ...     x0=[[2.0, 2.0], [0.0, 0.0]],
+    ...     A=[[[1.0, 1.0], [0.0, 0.0]], [[1.0, 0.0], [-1.0, 0.0]]],
+    ...     b=[[2.0, 0.0], [-1.0, -1.0]],
+    ... )
+    >>> res.x[0].round(12).tolist(), bool(res.feasible[1]), bool(np.isnan(res.x[1]).all())
+    ([1.0, 1.0], False, True)
+    """
+    solver = _SOLVERS.get(backend)
+    if solver is None:
+        raise ValueError(f"unknown QP backend {backend!r}; known backends: {', '.join(BACKENDS)}")
+    tol = float(tol)
+    if not (np.isfinite(tol) and tol >= 0.0):
+        raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
+    x0_, A_, b_, w_ = _validate(x0, A, b, weights)
+    return solver(x0_, A_, b_, w_, tol)
+
+
+def _validate(
+    x0: ArrayLike, A: ArrayLike, b: ArrayLike, weights: ArrayLike | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    x0 = np.asarray(x0, dtype=float)
+    if x0.ndim != 2 or x0.shape[1] < 1:
+        raise ValueError(f"x0 must have shape (B, n) with n >= 1, got {x0.shape}")
+    B, n = x0.shape
+    A = np.asarray(A, dtype=float)
+    if A.ndim == 2:
+        A = np.broadcast_to(A, (B, *A.shape))
+    if A.ndim != 3 or A.shape[0] != B or A.shape[2] != n:
+        raise ValueError(f"A must have shape (B, m, n) = ({B}, m, {n}), got {A.shape}")
+    m = A.shape[1]
+    b = np.asarray(b, dtype=float)
+    if b.ndim == 1:
+        b = np.broadcast_to(b, (B, *b.shape))
+    if b.shape != (B, m):
+        raise ValueError(f"b must have shape (B, m) = ({B}, {m}), got {b.shape}")
+    if weights is None:
+        w = np.ones(n)
+    else:
+        w = np.asarray(weights, dtype=float)
+        if w.shape != (n,):
+            raise ValueError(f"weights must have shape ({n},), got {w.shape}")
+        if not np.all(np.isfinite(w) & (w > 0)):
+            raise ValueError("weights must be finite and strictly positive")
+    if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(A))):
+        raise ValueError("x0 and A must be finite")
+    if np.any(np.isnan(b)):
+        raise ValueError("b must not contain NaN")
+    return x0, A, b, w
+
+
+@cache
+def _tuples(p: int, k: int) -> np.ndarray:
+    """``(C(p, k), k)`` array of the k-subsets of range(p), in lexicographic order."""
+    idx = np.array(list(combinations(range(p), k)), dtype=np.intp).reshape(-1, k)
+    idx.flags.writeable = False  # shared through the cache
+    return idx
+
+
+@cache
+def _active_sets(m: int, n: int) -> tuple[np.ndarray, ...]:
+    """Index arrays of all row subsets of size 0..min(m, n), one per size."""
+    return tuple(_tuples(m, k) for k in range(min(m, n) + 1))
+
+
+def _solve_fast(
+    x0: np.ndarray, A: np.ndarray, b: np.ndarray, w: np.ndarray, tol: float
+) -> QPBatchResult:
+    B, n = x0.shape
+    m = A.shape[1]
+    if n > 3:
+        raise ValueError(f"the fast backend handles n <= 3, got n = {n}; use backend='cvxpy'")
+    # In y = sqrt(w) x the problem is a Euclidean projection of y0 onto a polytope.
+    s = np.sqrt(w)
+    y0 = x0 * s
+    As = A / s
+    # Unit rows make the tolerance a distance and the degeneracy test a sine;
+    # the max-abs pre-scaling keeps the norm from underflowing on tiny rows.
+    amax = np.abs(As).max(axis=-1, initial=0.0)
+    nonzero = amax > 0
+    with np.errstate(over="ignore"):
+        As = As / np.where(nonzero, amax, 1.0)[..., None]
+        bs = b / np.where(nonzero, amax, 1.0)
+        norm = np.where(nonzero, np.linalg.norm(As, axis=-1), 1.0)
+        An = As / norm[..., None]
+        # A zero row keeps its raw b so that "0 <= b" is judged on the caller's scale.
+        bn = np.where(nonzero, bs / norm, b)
+
+    groups = _active_sets(m, n)
+    widest = max(len(g) for g in groups)
+    chunk = max(1, _CHUNK_ELEMS // (widest * max(m, n)))
+    x = np.full((B, n), np.nan)
+    feasible = np.zeros(B, dtype=bool)
+    for start in range(0, B, chunk):
+        sl = slice(start, start + chunk)
+        y, ok = _fast_chunk(y0[sl], An[sl], bn[sl], groups, tol)
+        x[sl] = y / s
+        feasible[sl] = ok
+    return QPBatchResult(x=x, feasible=feasible)
+
+
+def _fast_chunk(
+    y0: np.ndarray, An: np.ndarray, bn: np.ndarray, groups: tuple[np.ndarray, ...], tol: float
+) -> tuple[np.ndarray, np.ndarray]:
+    C, n = y0.shape
+    best = np.full(C, np.inf)
+    best_y = np.full((C, n), np.nan)
+    rows = np.arange(C)
+    # An infinite |b| must not loosen the tolerance into accepting everything.
+    b_scale = np.where(np.isfinite(bn), np.abs(bn), 0.0)[:, None, :]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for k, idx in enumerate(groups):
+            Y, valid = _face_projections(y0, An, bn, idx, k)
+            resid = -bn[:, None, :]
+            for j in range(n):
+                resid = resid + Y[..., j, None] * An[:, None, :, j]
+            slack = tol * (1.0 + b_scale + np.abs(Y).max(axis=-1, keepdims=True))
+            ok = valid & np.all(resid <= slack, axis=-1)
+            obj = np.where(ok, ((Y - y0[:, None, :]) ** 2).sum(axis=-1), np.inf)
+            pick = obj.argmin(axis=1)
+            val = obj[rows, pick]
+            better = val < best
+            best[better] = val[better]
+            best_y[better] = Y[rows[better], pick[better]]
+    return best_y, np.isfinite(best)
+
+
+def _face_projections(
+    y0: np.ndarray, An: np.ndarray, bn: np.ndarray, idx: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Projections of y0 onto {a_i . y = b_i, i in S} for every subset S in idx.
+
+    Returns candidates ``(C, N, n)`` and a ``(C, N)`` mask of usable subsets.
+    """
+    C, n = y0.shape
+    Y0 = y0[:, None, :]
+    if k == 0:
+        return np.broadcast_to(Y0, (C, 1, n)), np.ones((C, 1), dtype=bool)
+    a = [An[:, idx[:, i], :] for i in range(k)]
+    r = [bn[:, idx[:, i]] for i in range(k)]
+    if k == 1:
+        # Also the vertex formula when n == 1, since a_1^2 == 1.
+        Y = Y0 - a[0] * ((a[0] * Y0).sum(axis=-1) - r[0])[..., None]
+        valid = a[0].any(axis=-1)
+    elif k == 2 and n == 2:
+        det = a[0][..., 0] * a[1][..., 1] - a[0][..., 1] * a[1][..., 0]
+        valid = np.abs(det) > _DEGENERATE
+        det = np.where(valid, det, 1.0)
+        Y = (
+            np.stack(
+                [
+                    r[0] * a[1][..., 1] - r[1] * a[0][..., 1],
+                    a[0][..., 0] * r[1] - a[1][..., 0] * r[0],
+                ],
+                axis=-1,
+            )
+            / det[..., None]
+        )
+    elif k == 2:
+        # Line a1.y = b1, a2.y = b2 in 3-D: a point on it via cross products
+        # (better conditioned than inverting the Gram matrix), then project.
+        d = np.cross(a[0], a[1])
+        dd = (d * d).sum(axis=-1)
+        valid = dd > _DEGENERATE**2
+        dd = np.where(valid, dd, 1.0)[..., None]
+        p = (r[0][..., None] * np.cross(a[1], d) + r[1][..., None] * np.cross(d, a[0])) / dd
+        Y = p + d * ((d * (Y0 - p)).sum(axis=-1, keepdims=True) / dd)
+    else:
+        c23 = np.cross(a[1], a[2])
+        det = (a[0] * c23).sum(axis=-1)
+        valid = np.abs(det) > _DEGENERATE
+        det = np.where(valid, det, 1.0)[..., None]
+        Y = (
+            r[0][..., None] * c23
+            + r[1][..., None] * np.cross(a[2], a[0])
+            + r[2][..., None] * np.cross(a[0], a[1])
+        ) / det
+    valid = valid & np.all(np.isfinite(r), axis=0) & np.all(np.isfinite(Y), axis=-1)
+    return Y, valid
+
+
+# (m, n) -> (problem, x, scale, target, A, b); built once, re-solved through Parameters.
+_CVXPY_PROBLEMS: dict[tuple[int, int], tuple[Any, ...]] = {}
+
+
+def _cvxpy_problem(m: int, n: int) -> tuple[Any, ...]:
+    import cvxpy as cp  # deferred: importing cvxpy costs ~2 s
+
+    key = (m, n)
+    if key not in _CVXPY_PROBLEMS:
+        x = cp.Variable(n)
+        scale = cp.Parameter(n, pos=True)
+        target = cp.Parameter(n)
+        # sqrt(w) * x0 is precomputed as one Parameter: a product of two
+        # Parameters would break DPP and force recompilation on every solve.
+        objective = cp.Minimize(cp.sum_squares(cp.multiply(scale, x) - target))
+        A = cp.Parameter((m, n)) if m else None
+        b = cp.Parameter(m) if m else None
+        constraints = [A @ x <= b] if m else []
+        _CVXPY_PROBLEMS[key] = (cp.Problem(objective, constraints), x, scale, target, A, b)
+    return _CVXPY_PROBLEMS[key]
+
+
+def _solve_cvxpy(
+    x0: np.ndarray, A: np.ndarray, b: np.ndarray, w: np.ndarray, tol: float
+) -> QPBatchResult:
+    import cvxpy as cp
+
+    B, n = x0.shape
+    m = A.shape[1]
+    prob, x, scale, target, A_par, b_par = _cvxpy_problem(m, n)
+    s = np.sqrt(w)
+    scale.value = s
+    settings = {"tol_feas": tol, "tol_gap_abs": tol, "tol_gap_rel": tol} if tol > 0 else {}
+    out = np.full((B, n), np.nan)
+    feasible = np.zeros(B, dtype=bool)
+    for i in range(B):
+        bi = b[i]
+        if np.any(bi == -np.inf):
+            continue
+        target.value = s * x0[i]
+        if m:
+            # Parameters must be finite; a zero row with b = 0 is the same as no row.
+            off = bi == np.inf
+            A_par.value = np.where(off[:, None], 0.0, A[i])
+            b_par.value = np.where(off, 0.0, bi)
+        prob.solve(solver=cp.CLARABEL, **settings)
+        if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            out[i] = x.value
+            feasible[i] = True
+        elif prob.status not in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            raise RuntimeError(f"Clarabel returned status {prob.status!r} for QP {i}")
+    return QPBatchResult(x=out, feasible=feasible)
+
+
+_SOLVERS: dict[str, Callable[..., QPBatchResult]] = {"fast": _solve_fast, "cvxpy": _solve_cvxpy}
+
+
+def max_min_rate_batch(
+    A_rate: ArrayLike, c_rate: ArrayLike, lo: ArrayLike, hi: ArrayLike
+) -> np.ndarray:
+    """Inputs in a box that maximise the smallest barrier rate, per batch item.
+
+    For every item, returns ``u`` with ``lo <= u <= hi`` maximising
+    ``min_i (A_rate[i] . u + c_rate[i])`` -- the "brake and turn away" input
+    used when even the relaxed QP is infeasible.  The LP is solved exactly by
+    evaluating every vertex of its feasible region: box corners, crossings of
+    two rate planes on a box edge, and meeting points of three rate planes.
+    Among equally good vertices the one of least norm wins (so with 0 in the
+    box and rates that do not depend on u, the robot stops).
+
+    Parameters
+    ----------
+    A_rate : array_like, shape (B, p, 2)
+        Rate gradients with respect to the 2-D input, p >= 1.
+    c_rate : array_like, shape (B, p)
+        Rate offsets.
+    lo, hi : array_like, shape (2,) or (B, 2)
+        Input bounds, shared or per item, with ``lo <= hi``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(B, 2)`` maximising inputs.
+
+    Examples
+    --------
+    Two barriers pulling the first input component opposite ways balance at
+    u_0 = 0.5; the second component is free and the least-norm choice is 0:
+
+    >>> u = max_min_rate_batch([[[1.0, 0.0], [-1.0, 0.0]]], [[0.0, 1.0]], [-1, -1], [1, 1])
+    >>> u.round(12).tolist()
+    [[0.5, 0.0]]
+    """
+    A_rate = np.asarray(A_rate, dtype=float)
+    c_rate = np.asarray(c_rate, dtype=float)
+    if A_rate.ndim != 3 or A_rate.shape[2] != 2:
+        raise ValueError(f"A_rate must have shape (B, p, 2), got {A_rate.shape}")
+    B, p = A_rate.shape[:2]
+    if p < 1:
+        raise ValueError("max_min_rate_batch needs at least one rate (p >= 1)")
+    if c_rate.shape != (B, p):
+        raise ValueError(f"c_rate must have shape ({B}, {p}), got {c_rate.shape}")
+    try:
+        lo = np.broadcast_to(np.asarray(lo, dtype=float), (B, 2))
+        hi = np.broadcast_to(np.asarray(hi, dtype=float), (B, 2))
+    except ValueError:
+        raise ValueError("lo and hi must have shape (2,) or (B, 2)") from None
+    finite = [np.all(np.isfinite(v)) for v in (A_rate, c_rate, lo, hi)]
+    if not all(finite):
+        raise ValueError("A_rate, c_rate, lo and hi must be finite")
+    if np.any(lo > hi):
+        raise ValueError("lo must not exceed hi")
+
+    pairs, triples = _tuples(p, 2), _tuples(p, 3)
+    n_cand = 5 + 4 * len(pairs) + len(triples)
+    chunk = max(1, _CHUNK_ELEMS // (n_cand * p))
+    out = np.empty((B, 2))
+    for start in range(0, B, chunk):
+        sl = slice(start, start + chunk)
+        out[sl] = _max_min_chunk(A_rate[sl], c_rate[sl], lo[sl], hi[sl], pairs, triples)
+    return out
+
+
+def _max_min_chunk(
+    A: np.ndarray,
+    c: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    pairs: np.ndarray,
+    triples: np.ndarray,
+) -> np.ndarray:
+    C = A.shape[0]
+    cands = [
+        np.stack(
+            [lo, np.stack([lo[:, 0], hi[:, 1]], -1), np.stack([hi[:, 0], lo[:, 1]], -1), hi], 1
+        ),
+        np.clip(0.0, lo, hi)[:, None, :],
+    ]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        if len(pairs):
+            # a_i.u + c_i = a_j.u + c_j  <=>  D.u = e
+            D = A[:, pairs[:, 0]] - A[:, pairs[:, 1]]
+            e = c[:, pairs[:, 1]] - c[:, pairs[:, 0]]
+            for axis in (0, 1):
+                other = 1 - axis
+                for bound in (lo, hi):
+                    v = bound[:, axis, None]
+                    u_other = (e - D[..., axis] * v) / D[..., other]
+                    cand = np.empty((*e.shape, 2))
+                    cand[..., axis] = v
+                    cand[..., other] = u_other
+                    cands.append(cand)
+        if len(triples):
+            i, j, k = triples.T
+            D1, D2 = A[:, i] - A[:, j], A[:, i] - A[:, k]
+            e1, e2 = c[:, j] - c[:, i], c[:, k] - c[:, i]
+            det = D1[..., 0] * D2[..., 1] - D1[..., 1] * D2[..., 0]
+            cands.append(
+                np.stack([e1 * D2[..., 1] - e2 * D1[..., 1], D1[..., 0] * e2 - D2[..., 0] * e1], -1)
+                / det[..., None]
+            )
+        U = np.concatenate(cands, axis=1)
+        slack = _BOX_SLACK * (1.0 + np.abs(lo) + np.abs(hi))[:, None, :]
+        inside = np.all((U >= lo[:, None, :] - slack) & (U <= hi[:, None, :] + slack), axis=-1)
+        # Clipping keeps every candidate admissible, so its value below is exact.
+        U = np.clip(np.where(inside[..., None], U, 0.0), lo[:, None, :], hi[:, None, :])
+        vals = (np.einsum("ckd,cpd->ckp", U, A) + c[:, None, :]).min(axis=-1)
+        vals = np.where(inside, vals, -np.inf)
+    top = vals.max(axis=1, keepdims=True)
+    near = vals >= top - _TIE * (1.0 + np.abs(top))
+    norm2 = np.where(near, (U**2).sum(axis=-1), np.inf)
+    return U[np.arange(C), norm2.argmin(axis=1)]

@@ -1,0 +1,203 @@
+"""Everything ltlplan asks of Spot: parsing, translation, guards, words, containment.
+
+Spot is imported here and nowhere else, so that a machine without it gets one clear line
+instead of an ImportError deep in the planner.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+from ltlplan.exceptions import InputError, MissingDependencyError
+
+_INSTALL_HINT = (
+    "ltlplan needs Spot: `pip install spottl` (x86_64 Linux wheels) or "
+    "`conda install -c conda-forge spot` elsewhere"
+)
+
+
+@lru_cache(maxsize=1)
+def _spot():
+    try:
+        import spot  # noqa: I001 - spot puts buddy on the path
+        import buddy
+    except ImportError as err:  # pragma: no cover - depends on the machine
+        raise MissingDependencyError(f"cannot import Spot ({err}); {_INSTALL_HINT}") from None
+    return spot, buddy
+
+
+def parse_formula(text: str, source: str = "formula"):
+    """Return Spot's formula for ``text``; a syntax error is an :class:`InputError`.
+
+    >>> str(parse_formula("G !obs & F goal"))
+    'G!obs & Fgoal'
+    """
+    spot, _ = _spot()
+    try:
+        return spot.formula(text)
+    except SyntaxError as err:
+        lines = [ln for ln in str(err).splitlines() if ln.strip()]
+        diagram = "\n".join(lines[:3])
+        reason = lines[2] if len(lines) > 2 else "syntax error"
+        raise InputError(f"{source}: cannot parse the LTL formula: {reason}", diagram) from None
+
+
+def formula_aps(formula) -> list[str]:
+    """Return the atomic propositions of a formula, sorted.
+
+    >>> formula_aps(parse_formula("F a & G !b"))
+    ['a', 'b']
+    """
+    spot, _ = _spot()
+    return sorted(str(ap) for ap in spot.atomic_prop_collect(formula))
+
+
+def name_is_plain_ap(name: str) -> bool:
+    """Return True when Spot reads ``name`` as exactly one atomic proposition of that name.
+
+    >>> name_is_plain_ap("goal"), name_is_plain_ap("true")
+    (True, False)
+    """
+    spot, _ = _spot()
+    try:
+        f = spot.formula(name)
+    except SyntaxError:
+        return False
+    return f.is_literal() and f.kind() == spot.op_ap and str(f) == name
+
+
+def is_satisfiable(formula) -> bool:
+    """Return True when some infinite word satisfies ``formula`` (Spot decides it)."""
+    spot, _ = _spot()
+    return not spot.translate(formula).is_empty()
+
+
+def implies(f, g) -> bool:
+    """Return True when every word satisfying ``f`` satisfies ``g``.
+
+    >>> implies(parse_formula("G a"), parse_formula("F a"))
+    True
+    """
+    spot, _ = _spot()
+    return spot.contains(g, f)
+
+
+def conjunction(*formulas):
+    """Return the conjunction of Spot formulas."""
+    spot, _ = _spot()
+    return spot.formula.And(list(formulas))
+
+
+def is_stutter_invariant(formula) -> bool:
+    """Return True when the formula cannot tell repeated letters apart."""
+    spot, _ = _spot()
+    return bool(spot.is_stutter_invariant(formula))
+
+
+@dataclass(frozen=True)
+class Buchi:
+    """A state-based Büchi automaton as plain data.
+
+    ``edges`` lists ``(src, dst, guard_index)``; ``guards[guard_index]`` is a BDD over
+    ``aps``. Parallel edges are merged (their guards or-ed), so each (src, dst) pair appears
+    once. ``spot_automaton`` keeps Spot's object for the word checks.
+    """
+
+    num_states: int
+    initial: int
+    accepting: tuple[bool, ...]
+    aps: tuple[str, ...]
+    edges: tuple[tuple[int, int, int], ...]
+    guards: tuple
+    spot_automaton: object
+
+    def enabled(self, label_sets: Sequence[frozenset[str]]) -> list[list[bool]]:
+        """Return, per edge, whether its guard holds for each label set.
+
+        Each guard is evaluated once per distinct label set, never per grid cell.
+        """
+        _, buddy = _spot()
+        aut = self.spot_automaton
+        bdd_vars = {ap: aut.register_ap(ap) for ap in self.aps}
+        minterms = []
+        for labels in label_sets:
+            m = buddy.bddtrue
+            for ap, var in bdd_vars.items():
+                m &= buddy.bdd_ithvar(var) if ap in labels else buddy.bdd_nithvar(var)
+            minterms.append(m)
+        return [[(g & m) != buddy.bddfalse for m in minterms] for g in self.guards]
+
+
+def translate(formula) -> Buchi:
+    """Return Spot's state-based Büchi automaton of ``formula`` as a :class:`Buchi`.
+
+    >>> b = translate(parse_formula("G !obs & F goal"))
+    >>> b.num_states, sum(b.accepting)
+    (2, 1)
+    """
+    spot, _buddy = _spot()
+    aut = spot.translate(formula, "BA", "sbacc")
+    merged: dict[tuple[int, int], object] = {}
+    for s in range(aut.num_states()):
+        for e in aut.out(s):
+            key = (s, e.dst)
+            merged[key] = merged[key] | e.cond if key in merged else e.cond
+    edges = tuple((s, d, i) for i, (s, d) in enumerate(merged))
+    return Buchi(
+        num_states=aut.num_states(),
+        initial=aut.get_init_state_number(),
+        accepting=tuple(bool(aut.state_is_accepting(s)) for s in range(aut.num_states())),
+        aps=tuple(str(ap) for ap in aut.ap()),
+        edges=edges,
+        guards=tuple(merged.values()),
+        spot_automaton=aut,
+    )
+
+
+def _letter(labels: Iterable[str], aps: Sequence[str]) -> str:
+    present = set(labels)
+    return " & ".join(ap if ap in present else f"!{ap}" for ap in aps) or "1"
+
+
+def lasso_word_accepted(
+    formula, prefix: Sequence[Iterable[str]], cycle: Sequence[Iterable[str]], aps: Sequence[str]
+) -> bool:
+    """Return True when the word ``prefix (cycle)^omega`` satisfies ``formula``.
+
+    Every letter spells every AP of ``aps``, negated where absent, so that a letter never
+    means "anything". This is independent of the planner: it asks Spot for a fresh automaton.
+
+    >>> f = parse_formula("F goal")
+    >>> lasso_word_accepted(f, [[]], [["goal"]], ["goal"])
+    True
+    """
+    spot, _ = _spot()
+    if not cycle:
+        raise ValueError("a lasso word needs a non-empty cycle")
+    aut = spot.translate(formula)
+    aps = sorted(set(aps) | set(formula_aps(formula)))
+    letters = [_letter(lbl, aps) for lbl in prefix]
+    loop = "; ".join(_letter(lbl, aps) for lbl in cycle)
+    text = "; ".join(letters + [f"cycle{{{loop}}}"])
+    word = spot.parse_word(text, aut.get_dict())
+    return bool(aut.intersects(word.as_automaton()))
+
+
+def automaton_text(formula, fmt: str) -> str:
+    """Return Spot's automaton of ``formula`` as HOA, dot, or a short text listing."""
+    spot, _ = _spot()
+    aut = spot.translate(formula, "BA", "sbacc")
+    if fmt == "hoa":
+        return aut.to_str("hoa")
+    if fmt == "dot":
+        return aut.to_str("dot")
+    bdict = aut.get_dict()
+    lines = [f"states: {aut.num_states()}, initial: {aut.get_init_state_number()}"]
+    for s in range(aut.num_states()):
+        acc = " (accepting)" if aut.state_is_accepting(s) else ""
+        lines.append(f"state {s}{acc}")
+        for e in aut.out(s):
+            lines.append(f"  -> {e.dst} if {spot.bdd_format_formula(bdict, e.cond)}")
+    return "\n".join(lines)

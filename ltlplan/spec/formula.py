@@ -1,0 +1,98 @@
+"""Choosing, reading and checking the mission formula."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ltlplan.exceptions import InputError
+from ltlplan.interfaces import spot as spot_tool
+from ltlplan.workspace import Workspace
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A parsed formula and where it came from (for messages)."""
+
+    text: str
+    formula: object
+    source: str
+
+    @property
+    def aps(self) -> list[str]:
+        return spot_tool.formula_aps(self.formula)
+
+
+def read_spec_file(path: str | Path) -> str:
+    """Return the formula in a spec file: one formula, ``#`` starts a comment.
+
+    The formula may span several lines; they are joined with spaces.
+    """
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as err:
+        raise InputError(f"{path}: cannot read the spec: {err.strerror}") from None
+    body = " ".join(line.split("#", 1)[0].strip() for line in text.splitlines()).strip()
+    if not body:
+        raise InputError(f"{path}: the spec file holds no formula (only comments or blanks)")
+    return body
+
+
+def resolve_spec(
+    ws: Workspace, formula: str | None = None, spec_file: str | Path | None = None
+) -> Spec:
+    """Return the mission formula: ``formula``, else ``spec_file``, else the workspace's.
+
+    Every AP must be defined by the workspace.
+
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> ws = workspace_from_dict({"bounds": {"x": [0, 2], "y": [0, 2]},
+    ...     "grid": {"resolution": 1}, "start": {"x": 0.5, "y": 0.5}})
+    >>> resolve_spec(ws, formula="G !obs").aps
+    ['obs']
+    """
+    if formula is not None and spec_file is not None:
+        raise InputError("--formula and --spec: give one of them, not both")
+    if formula is not None:
+        text, source = formula, "--formula"
+    elif spec_file is not None:
+        text, source = read_spec_file(spec_file), str(spec_file)
+    elif ws.spec is not None:
+        text, source = ws.spec, f"{ws.path}: spec"
+    else:
+        raise InputError(
+            f"{ws.path}: spec: no formula; add a 'spec' key, or pass --formula or --spec"
+        )
+    parsed = spot_tool.parse_formula(text, source)
+    unknown = sorted(set(spot_tool.formula_aps(parsed)) - set(ws.aps))
+    if unknown:
+        raise InputError(
+            f"{source}: {', '.join(unknown)} {'is' if len(unknown) == 1 else 'are'} not "
+            f"defined by {ws.path}; defined: {', '.join(ws.aps)}"
+        )
+    return Spec(text=text, formula=parsed, source=source)
+
+
+def obstacle_warnings(spec: Spec, ws: Workspace) -> list[str]:
+    """Return a warning when the formula does not forbid every obstacle."""
+    if not ws.obstacles:
+        return []
+    union = " | ".join(o.name for o in ws.obstacles)
+    tied = spot_tool.conjunction(spec.formula, spot_tool.parse_formula(f"G(obs <-> ({union}))"))
+    if spot_tool.implies(tied, spot_tool.parse_formula(f"G !({union})")):
+        return []
+    return [
+        (f"{spec.source}: the formula does not forbid the obstacles; add 'G !obs' to keep "
+        "the vehicle outside every safety radius")
+    ]
+
+
+def needed_regions(spec: Spec, ws: Workspace) -> list[str]:
+    """Return the regions every satisfying run must visit (``f`` implies ``F region``)."""
+    needed = []
+    for region in ws.regions:
+        if region.name in spec.aps and spot_tool.implies(
+            spec.formula, spot_tool.parse_formula(f"F {region.name}")
+        ):
+            needed.append(region.name)
+    return needed

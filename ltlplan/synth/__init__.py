@@ -1,0 +1,1 @@
+"""Synthesis of plans on the product: the optimal accepting lasso."""

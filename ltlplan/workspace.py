@@ -1,0 +1,339 @@
+"""The workspace (site) format, version 1: YAML in, a frozen :class:`Workspace` out.
+
+Each top-level key has one reader function in ``_READERS``; a new key is one more entry
+there and one more field on :class:`Workspace`. Every error names the file and the key path.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ltlplan.exceptions import InputError
+from ltlplan.geometry import OBS, Disc, Obstacle, Rect, Region
+
+NAME_RE = re.compile(r"[a-z_][a-z0-9_]*\Z")
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Unicycle limits and the look-ahead distance of the barrier point."""
+
+    v_max: float = 1.0
+    omega_max: float = 2.0
+    lookahead: float = 0.2
+
+
+@dataclass(frozen=True)
+class Noise:
+    """White-noise intensities of w_x, w_y, w_theta (per square-root second)."""
+
+    sigma: tuple[float, float, float] = (0.02, 0.02, 0.01)
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Closed-loop parameters (see the README's controller section)."""
+
+    dt: float = 0.02
+    t_max: float = 60.0
+    alpha: float = 1.0
+    rho: float = 0.05
+    k_attr: float = 1.0
+    eta: float = 0.5
+    influence: float = 1.5
+    blend: str = "hard"
+    k1: float = 1.0
+    k2: float = 100.0
+    waypoint_tolerance: float = 0.3
+    stall_window: float = 2.0
+    stall_distance: float = 0.05
+    delta: float = 0.3
+    hold_time: float = 1.0
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """A site: bounds, grid, start pose, obstacles, regions and an optional default spec."""
+
+    bounds: tuple[float, float, float, float]  # xmin, xmax, ymin, ymax
+    resolution: float
+    connectivity: int
+    start: tuple[float, float, float]  # x, y, theta
+    obstacles: tuple[Obstacle, ...] = ()
+    regions: tuple[Region, ...] = ()
+    spec: str | None = None
+    name: str | None = None
+    path: str = "<workspace>"
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    noise: Noise = field(default_factory=Noise)
+    controller: Controller = field(default_factory=Controller)
+
+    @property
+    def aps(self) -> list[str]:
+        """The atomic propositions the workspace defines, sorted (``obs`` included)."""
+        return sorted({OBS, *(o.name for o in self.obstacles), *(r.name for r in self.regions)})
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """The grid's cell counts (nx, ny)."""
+        xmin, xmax, ymin, ymax = self.bounds
+        return (round((xmax - xmin) / self.resolution), round((ymax - ymin) / self.resolution))
+
+
+class _Reader:
+    """Reads one YAML document, raising InputError with ``file: key: problem. fix``."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def fail(self, where: str, message: str) -> InputError:
+        return InputError(f"{self.path}: {where}: {message}")
+
+    def mapping(self, value: Any, where: str, known: list[str], required=()) -> dict:
+        if not isinstance(value, dict):
+            raise self.fail(where, f"expected a mapping with keys {', '.join(known)}")
+        for key in value:
+            if key not in known:
+                close = difflib.get_close_matches(str(key), known, n=1)
+                hint = f"did you mean '{close[0]}'?" if close else f"known keys: {', '.join(known)}"
+                raise self.fail(f"{where}.{key}" if where else str(key), f"unknown key; {hint}")
+        for key in required:
+            if key not in value:
+                raise self.fail(where or "top level", f"missing key '{key}'")
+        return value
+
+    def number(self, value: Any, where: str, minimum=None, strict=False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
+            value
+        ):
+            raise self.fail(where, f"expected a number, got {value!r}")
+        if minimum is not None and (value <= minimum if strict else value < minimum):
+            raise self.fail(where, f"must be {'>' if strict else '>='} {minimum}, got {value}")
+        return float(value)
+
+    def point(self, value: Any, where: str) -> tuple[float, float]:
+        if not isinstance(value, (list, tuple)) or len(value) != 2:
+            raise self.fail(where, f"expected a point [x, y], got {value!r}")
+        return (self.number(value[0], f"{where}[0]"), self.number(value[1], f"{where}[1]"))
+
+    def interval(self, value: Any, where: str) -> tuple[float, float]:
+        lo, hi = self.point(value, where)
+        if not lo < hi:
+            raise self.fail(where, f"expected [min, max] with min < max, got {value!r}")
+        return lo, hi
+
+    def items(self, value: Any, where: str) -> list:
+        if value is None:
+            return []
+        if not isinstance(value, list):
+            raise self.fail(where, "expected a list")
+        return value
+
+    def name(self, value: Any, where: str) -> str:
+        if not isinstance(value, str) or not NAME_RE.match(value):
+            why = ""
+            if isinstance(value, str) and value[:1].isupper():
+                why = (
+                    f" (Spot reads a capital letter as an operator: '{value}' would be "
+                    f"'{value[0]} {value[1:]}')"
+                )
+            raise self.fail(
+                where, f"name {value!r} must match [a-z_][a-z0-9_]*{why}; use e.g. "
+                f"'{str(value).lower()}'"
+            )
+        if value == OBS:
+            raise self.fail(where, "'obs' is reserved: it is the union of all obstacles")
+        from ltlplan.interfaces.spot import name_is_plain_ap
+
+        if not name_is_plain_ap(value):
+            raise self.fail(where, f"Spot does not read {value!r} as a proposition; rename it")
+        return value
+
+    def dataclass_block(self, value: Any, where: str, cls):
+        known = [f.name for f in fields(cls)]
+        data = self.mapping(value, where, known)
+        out = {}
+        for key, raw in data.items():
+            default = getattr(cls(), key)
+            if isinstance(default, str):
+                out[key] = raw
+            elif isinstance(default, tuple):
+                if not isinstance(raw, list) or len(raw) != len(default):
+                    raise self.fail(f"{where}.{key}", f"expected a list of {len(default)} numbers")
+                out[key] = tuple(
+                    self.number(v, f"{where}.{key}[{i}]", minimum=0) for i, v in enumerate(raw)
+                )
+            else:
+                out[key] = self.number(raw, f"{where}.{key}", minimum=0)
+        return cls(**out)
+
+
+def _read_bounds(r: _Reader, value, out: dict) -> None:
+    b = r.mapping(value, "bounds", ["x", "y"], required=["x", "y"])
+    out["bounds"] = (*r.interval(b["x"], "bounds.x"), *r.interval(b["y"], "bounds.y"))
+
+
+def _read_grid(r: _Reader, value, out: dict) -> None:
+    g = r.mapping(value, "grid", ["resolution", "connectivity"], required=["resolution"])
+    out["resolution"] = r.number(g["resolution"], "grid.resolution", minimum=0, strict=True)
+    conn = g.get("connectivity", 8)
+    if conn not in (4, 8) or isinstance(conn, bool):
+        raise r.fail("grid.connectivity", f"must be 4 or 8, got {conn!r}")
+    out["connectivity"] = int(conn)
+
+
+def _read_start(r: _Reader, value, out: dict) -> None:
+    s = r.mapping(value, "start", ["x", "y", "theta"], required=["x", "y"])
+    out["start"] = (
+        r.number(s["x"], "start.x"),
+        r.number(s["y"], "start.y"),
+        r.number(s.get("theta", 0.0), "start.theta"),
+    )
+
+
+def _read_obstacles(r: _Reader, value, out: dict) -> None:
+    obstacles = []
+    for k, item in enumerate(r.items(value, "obstacles")):
+        where = f"obstacles[{k}]"
+        o = r.mapping(item, where, ["name", "center", "radius", "safety_radius"],
+                      required=["name", "center", "radius"])
+        radius = r.number(o["radius"], f"{where}.radius", minimum=0, strict=True)
+        safety = r.number(o.get("safety_radius", radius), f"{where}.safety_radius")
+        if safety < radius:
+            raise r.fail(f"{where}.safety_radius", f"must be >= radius ({radius}), got {safety}")
+        obstacles.append(Obstacle(
+            name=r.name(o["name"], f"{where}.name"),
+            core=(r.point(o["center"], f"{where}.center"),),
+            radius=radius,
+            safety_radius=safety,
+        ))
+    out["obstacles"] = tuple(obstacles)
+
+
+def _read_regions(r: _Reader, value, out: dict) -> None:
+    regions = []
+    shapes = ["disc", "rect"]
+    for k, item in enumerate(r.items(value, "regions")):
+        where = f"regions[{k}]"
+        reg = r.mapping(item, where, ["name", *shapes], required=["name"])
+        given = [s for s in shapes if s in reg]
+        if len(given) != 1:
+            raise r.fail(where, f"give exactly one shape of {', '.join(shapes)}")
+        kind = given[0]
+        if kind == "disc":
+            d = r.mapping(reg["disc"], f"{where}.disc", ["center", "radius"],
+                          required=["center", "radius"])
+            shape = Disc(r.point(d["center"], f"{where}.disc.center"),
+                         r.number(d["radius"], f"{where}.disc.radius", minimum=0, strict=True))
+        else:
+            d = r.mapping(reg["rect"], f"{where}.rect", ["min", "max"], required=["min", "max"])
+            lo = r.point(d["min"], f"{where}.rect.min")
+            hi = r.point(d["max"], f"{where}.rect.max")
+            if not (lo[0] < hi[0] and lo[1] < hi[1]):
+                raise r.fail(f"{where}.rect", "min must be below max in both coordinates")
+            shape = Rect(lo, hi)
+        regions.append(Region(r.name(reg["name"], f"{where}.name"), shape))
+    out["regions"] = tuple(regions)
+
+
+def _read_spec(r: _Reader, value, out: dict) -> None:
+    if value is not None and not isinstance(value, str):
+        raise r.fail("spec", "expected an LTL formula as a string (quote it)")
+    out["spec"] = value
+
+
+def _read_name(r: _Reader, value, out: dict) -> None:
+    out["name"] = None if value is None else str(value)
+
+
+def _block(cls, key):
+    def read(r: _Reader, value, out: dict) -> None:
+        out[key] = r.dataclass_block(value, key, cls)
+    return read
+
+
+_READERS = {
+    "name": _read_name,
+    "bounds": _read_bounds,
+    "grid": _read_grid,
+    "start": _read_start,
+    "obstacles": _read_obstacles,
+    "regions": _read_regions,
+    "spec": _read_spec,
+    "vehicle": _block(Vehicle, "vehicle"),
+    "noise": _block(Noise, "noise"),
+    "controller": _block(Controller, "controller"),
+}
+_REQUIRED = ["bounds", "grid", "start"]
+
+
+def _validate(r: _Reader, ws: Workspace) -> None:
+    xmin, xmax, ymin, ymax = ws.bounds
+    for axis, extent in (("x", xmax - xmin), ("y", ymax - ymin)):
+        cells = extent / ws.resolution
+        if abs(cells - round(cells)) > 1e-9:
+            raise r.fail(
+                f"bounds.{axis}",
+                f"extent {extent:g} is not a whole number of cells of {ws.resolution:g} "
+                f"({cells:.6g}); change grid.resolution or the bounds",
+            )
+    names = [o.name for o in ws.obstacles] + [g.name for g in ws.regions]
+    for name in names:
+        if names.count(name) > 1:
+            raise r.fail("name", f"'{name}' is defined twice; names must be unique")
+    x, y, _ = ws.start
+    if not (xmin <= x <= xmax and ymin <= y <= ymax):
+        raise r.fail("start", f"({x:g}, {y:g}) is outside the bounds")
+    for o in ws.obstacles:
+        d = float(o.distance([(x, y)])[0])
+        if d < o.safety_radius:
+            raise r.fail(
+                "start",
+                f"({x:g}, {y:g}) is {d:.3g} m from '{o.name}', inside its safety radius "
+                f"{o.safety_radius:g}; move the start",
+            )
+    blend = ws.controller.blend
+    if blend not in ("hard", "smooth"):
+        raise r.fail("controller.blend", f"must be 'hard' or 'smooth', got {blend!r}")
+
+
+def workspace_from_dict(data: Any, path: str = "<workspace>") -> Workspace:
+    """Return the :class:`Workspace` described by a parsed YAML document.
+
+    >>> ws = workspace_from_dict({"bounds": {"x": [0, 2], "y": [0, 2]},
+    ...                           "grid": {"resolution": 1}, "start": {"x": 0.5, "y": 0.5}})
+    >>> ws.shape
+    (2, 2)
+    """
+    r = _Reader(path)
+    r.mapping(data, "", list(_READERS), required=_REQUIRED)
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        _READERS[key](r, value, out)
+    ws = Workspace(path=path, **out)
+    _validate(r, ws)
+    return ws
+
+
+def load_workspace(path: str | Path) -> Workspace:
+    """Return the :class:`Workspace` in a YAML file; any problem is an :class:`InputError`."""
+    path = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as err:
+        raise InputError(f"{path}: cannot read the workspace: {err.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark else "YAML"
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise InputError(f"{path}: {where}: invalid YAML: {problem}") from None
+    return workspace_from_dict(data, path)
