@@ -50,8 +50,9 @@ _DEGENERATE = 1e-10
 # Candidates of the max-min LP may fall outside the box by rounding only.
 _BOX_SLACK = 1e-9
 
-# Relative margin within which max-min candidates count as equally good.
-_TIE = 1e-12
+# How far (relative to the size of the rate terms) below the best smallest rate
+# the least-norm tie-break may go; it absorbs the rounding of the LP value.
+_TIE = 1e-13
 
 
 @dataclass(frozen=True)
@@ -173,7 +174,8 @@ def _validate(
 @cache
 def _tuples(p: int, k: int) -> np.ndarray:
     """``(C(p, k), k)`` array of the k-subsets of range(p), in lexicographic order."""
-    idx = np.array(list(combinations(range(p), k)), dtype=np.intp).reshape(-1, k)
+    subsets = list(combinations(range(p), k))
+    idx = np.array(subsets, dtype=np.intp).reshape(len(subsets), k)
     idx.flags.writeable = False  # shared through the cache
     return idx
 
@@ -367,8 +369,9 @@ def max_min_rate_batch(
     used when even the relaxed QP is infeasible.  The LP is solved exactly by
     evaluating every vertex of its feasible region: box corners, crossings of
     two rate planes on a box edge, and meeting points of three rate planes.
-    Among equally good vertices the one of least norm wins (so with 0 in the
-    box and rates that do not depend on u, the robot stops).
+    When the maximiser is not unique, the least-norm one is returned (found
+    by the fast QP over the optimal set), so with 0 in the box and rates that
+    do not depend on u the robot stops instead of picking an arbitrary corner.
 
     Parameters
     ----------
@@ -390,7 +393,7 @@ def max_min_rate_batch(
     u_0 = 0.5; the second component is free and the least-norm choice is 0:
 
     >>> u = max_min_rate_batch([[[1.0, 0.0], [-1.0, 0.0]]], [[0.0, 1.0]], [-1, -1], [1, 1])
-    >>> u.round(12).tolist()
+    >>> u.round(9).tolist()
     [[0.5, 0.0]]
     """
     A_rate = np.asarray(A_rate, dtype=float)
@@ -414,7 +417,7 @@ def max_min_rate_batch(
         raise ValueError("lo must not exceed hi")
 
     pairs, triples = _tuples(p, 2), _tuples(p, 3)
-    n_cand = 5 + 4 * len(pairs) + len(triples)
+    n_cand = 4 + 4 * len(pairs) + len(triples)
     chunk = max(1, _CHUNK_ELEMS // (n_cand * p))
     out = np.empty((B, 2))
     for start in range(0, B, chunk):
@@ -436,7 +439,6 @@ def _max_min_chunk(
         np.stack(
             [lo, np.stack([lo[:, 0], hi[:, 1]], -1), np.stack([hi[:, 0], lo[:, 1]], -1), hi], 1
         ),
-        np.clip(0.0, lo, hi)[:, None, :],
     ]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         if len(pairs):
@@ -468,7 +470,21 @@ def _max_min_chunk(
         U = np.clip(np.where(inside[..., None], U, 0.0), lo[:, None, :], hi[:, None, :])
         vals = (np.einsum("ckd,cpd->ckp", U, A) + c[:, None, :]).min(axis=-1)
         vals = np.where(inside, vals, -np.inf)
-    top = vals.max(axis=1, keepdims=True)
-    near = vals >= top - _TIE * (1.0 + np.abs(top))
-    norm2 = np.where(near, (U**2).sum(axis=-1), np.inf)
-    return U[np.arange(C), norm2.argmin(axis=1)]
+    pick = vals.argmax(axis=1)
+    top = vals[np.arange(C), pick]
+    vertex = U[np.arange(C), pick]
+    # Least-norm point of {u in box : a_i.u + c_i >= top - delta for all i}.
+    reach = np.abs(lo).max(axis=1) + np.abs(hi).max(axis=1)
+    size = np.abs(c).max(axis=1) + np.abs(A).sum(axis=2).max(axis=1) * reach
+    delta = _TIE * (1.0 + np.abs(top) + size)
+    box = np.broadcast_to(np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]]), (C, 4, 2))
+    res = _solve_fast(
+        np.zeros((C, 2)),
+        np.concatenate([-A, box], axis=1),
+        np.concatenate([c - (top - delta)[:, None], hi, -lo], axis=1),
+        np.ones(2),
+        tol=1e-12,
+    )
+    # The optimal set always contains `vertex`; the fallback only guards rounding.
+    least = np.where(res.feasible[:, None], res.x, vertex)
+    return np.clip(least, lo, hi)
