@@ -168,6 +168,72 @@ def plan(workspace, spec_file, formula, alpha, output, fmt, as_json):
 
 
 @main.command()
+@click.argument("workspace", type=click.Path(dir_okay=False))
+@with_spec
+@click.option("-o", "--output", "out_dir", default="out", show_default=True,
+              type=click.Path(file_okay=False), help="Folder for the CSV and plots.")
+@click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Noisy rollouts, flown in lockstep; rollout k is seeded SEED + k.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--noise-scale", type=click.FloatRange(min=0), default=1.0, show_default=True,
+              help="Multiplies the workspace's noise; 0 gives the deterministic run.")
+@click.option("--qp", type=click.Choice(["fast", "cvxpy"]), default="fast", show_default=True,
+              help="QP backend: the exact batched solver, or cvxpy with Clarabel.")
+@click.option("--laps", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Times a recurrent suffix is flown.")
+@click.option("--no-plots", is_flag=True, help="Skip the PNG figures.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_guarded
+def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp, laps,
+             no_plots, as_json):
+    """Fly the plan in closed loop. Exit 0 success, 5 failed flight, 1/3 as check."""
+    from ltlplan.sim.outputs import write_outputs
+    from ltlplan.sim.simulate import simulate as run_simulate
+
+    progress = None
+    bar = None
+    if runs > 1:
+        from rich.progress import Progress
+
+        bar = Progress(console=__import__("rich.console").console.Console(stderr=True),
+                       transient=True)
+        task = bar.add_task(f"{runs} rollouts", total=None)
+        bar.start()
+
+        def progress(step):
+            bar.update(task, completed=step, description=f"{runs} rollouts, step {step}")
+    try:
+        result = run_simulate(workspace, formula=formula, spec_file=spec_file, runs=runs,
+                              seed=seed, noise_scale=noise_scale, qp=qp, laps=laps,
+                              progress=progress)
+    finally:
+        if bar is not None:
+            bar.stop()
+    _warn(result.warnings)
+    files = write_outputs(result, out_dir, plots=not no_plots)
+    summary = {**result.summary(), **files}
+    if as_json:
+        _print_json(summary)
+    else:
+        rows = [("classification", result.classification)]
+        keys = (["reached", "spec_satisfied", "spec_satisfied_safe", "min_clearance",
+                 "min_physical_clearance", "time_to_goal", "steps", "stalls",
+                 "relaxed_steps", "fallback_steps"] if runs == 1 else
+                ["runs", "success_rate", "collision_rate", "safety_violation_rate",
+                 "min_clearance", "time_to_goal", "stalls", "fallback_steps"])
+        for key in keys:
+            if key in summary:
+                value = summary[key]
+                rows.append((key, f"{value:.4g}" if isinstance(value, float) else str(value)))
+        rows.append(("written", ", ".join([files["csv"], *files["plots"]])))
+        _summary(f"ltlplan simulate {workspace}", rows)
+    code = EXIT_BY_CLASS[result.classification]
+    if runs == 1 and code == 0 and not result.success:
+        code = 5
+    sys.exit(code)
+
+
+@main.command()
 @click.option("--formula", required=True, help="The LTL formula.")
 @click.option("--format", "fmt", type=click.Choice(["hoa", "dot", "text"]), default="text",
               show_default=True)

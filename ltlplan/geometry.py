@@ -96,6 +96,34 @@ class Obstacle:
             [point_segment_distance(pts, a, b) for a, b in zip(self.core, self.core[1:])], axis=0
         )
 
+    def distance_and_normal(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """Return the distance to the core and its gradient (unit, pointing away), per point.
+
+        At a polyline's joints the nearest point jumps from one segment to the next; the
+        gradient is that of the nearest segment, which is the distance's gradient wherever
+        it has one.
+        """
+        pts = _as_points(points)
+        if len(self.core) == 1:
+            nearest = np.broadcast_to(np.asarray(self.core[0], dtype=float), pts.shape)
+        else:
+            best = np.full(len(pts), np.inf)
+            nearest = np.zeros_like(pts)
+            for a, b in zip(self.core, self.core[1:]):
+                a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+                ab = b - a
+                t = np.clip((pts - a) @ ab / float(ab @ ab), 0.0, 1.0)
+                cand = a + t[:, None] * ab
+                d = np.hypot(*(pts - cand).T)
+                closer = d < best
+                best = np.where(closer, d, best)
+                nearest = np.where(closer[:, None], cand, nearest)
+        diff = pts - nearest
+        dist = np.hypot(diff[:, 0], diff[:, 1])
+        safe = np.where(dist > 0, dist, 1.0)
+        normal = np.where(dist[:, None] > 0, diff / safe[:, None], np.array([1.0, 0.0]))
+        return dist, normal
+
     def keep_out(self, relaxed: bool = False) -> float:
         """Return the radius in force: the physical one when relaxed (and relaxable)."""
         return self.radius if relaxed and self.relaxable else self.safety_radius
@@ -126,6 +154,10 @@ class Disc:
         pts = _as_points(points)
         return np.hypot(*(pts - np.asarray(self.center)).T) <= self.radius
 
+    def interior_point(self) -> tuple[float, float]:
+        """A point deep inside the shape (a flight target that is surely in the region)."""
+        return self.center
+
 
 @dataclass(frozen=True)
 class Rect:
@@ -139,6 +171,10 @@ class Rect:
         lo, hi = np.asarray(self.min), np.asarray(self.max)
         return np.all((pts >= lo) & (pts <= hi), axis=1)
 
+    def interior_point(self) -> tuple[float, float]:
+        """A point deep inside the shape (a flight target that is surely in the region)."""
+        return ((self.min[0] + self.max[0]) / 2, (self.min[1] + self.max[1]) / 2)
+
 
 @dataclass(frozen=True)
 class Region:
@@ -149,6 +185,9 @@ class Region:
 
     def contains(self, points) -> np.ndarray:
         return self.shape.contains(points)
+
+    def interior_point(self) -> tuple[float, float]:
+        return self.shape.interior_point()
 
 
 OBS = "obs"

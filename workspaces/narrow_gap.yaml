@@ -11,3 +11,7 @@ obstacles:
 regions:
   - {name: goal, disc: {center: [10.5, 5], radius: 0.5}}
 spec: "G !obs & F goal"
+# The relaxed mode's slack weight: with the default k2 = 100 the soft safety barrier is
+# nearly hard and the vehicle stops at the margin; k2 = 1 lets it enter the margin as far as
+# the gap demands (the physical radius stays a hard barrier).
+controller: {k2: 1.0}

@@ -16,3 +16,5 @@ regions:
   - {name: span1, disc: {center: [10, 12.5], radius: 1.0}}
   - {name: span2, disc: {center: [20, 7.5], radius: 1.0}}
 spec: "G !obs & F (span1 & F (span2 & F base))"
+# The patrol spec (specs/towers_patrol.ltl) flies long laps: allow time for them.
+controller: {t_max: 240}

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, reduce
 from itertools import combinations
 from typing import Any
 
@@ -36,9 +36,10 @@ __all__ = ["BACKENDS", "QPBatchResult", "max_min_rate_batch", "solve_qp_batch"]
 #: Names accepted by the ``backend`` argument of :func:`solve_qp_batch`.
 BACKENDS: tuple[str, ...] = ("fast", "cvxpy")
 
-# Element budget of the largest float64 temporary per chunk (~16 MB), so that
-# B = 10_000, m = 12, n = 3 never materialises all candidates at once.
-_CHUNK_ELEMS = 1 << 21
+# Element budget of the largest float64 temporary per chunk (~2 MB), so that
+# B = 10_000, m = 12, n = 3 never materialises all candidates at once; small
+# chunks also stay in cache, which measured faster than larger ones.
+_CHUNK_ELEMS = 1 << 18
 
 # Rows are normalised to unit length, so this bounds |sin| of the angle between
 # two rows (or the volume spanned by three).  Below it the subset's face would
@@ -46,6 +47,11 @@ _CHUNK_ELEMS = 1 << 21
 # complete without it because a linearly independent subset reaches the same
 # optimum.
 _DEGENERATE = 1e-10
+
+# Clarabel's duality-gap tolerance for the reference backend.  Its default
+# (1e-8) and even 1e-9 leave errors up to ~1e-6 in x on random QPs; 1e-11
+# brings them to ~1e-8, while 1e-12 makes Clarabel stall.
+_CLARABEL_GAP = 1e-11
 
 # Candidates of the max-min LP may fall outside the box by rounding only.
 _BOX_SLACK = 1e-9
@@ -100,7 +106,8 @@ def solve_qp_batch(
         Feasibility tolerance.  The fast backend accepts a row when
         ``a.x - b <= tol * (1 + |b| + max|x|)`` after scaling the row to unit
         length (in weight-scaled coordinates); the cvxpy backend hands ``tol``
-        to Clarabel as its feasibility and duality-gap tolerance.
+        to Clarabel as its feasibility tolerance (its duality-gap tolerance
+        is fixed at 1e-11, which the reference accuracy needs).
 
     Returns
     -------
@@ -181,9 +188,25 @@ def _tuples(p: int, k: int) -> np.ndarray:
 
 
 @cache
-def _active_sets(m: int, n: int) -> tuple[np.ndarray, ...]:
-    """Index arrays of all row subsets of size 0..min(m, n), one per size."""
-    return tuple(_tuples(m, k) for k in range(min(m, n) + 1))
+def _active_sets(m: int, n: int) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """Row subsets of size k = 0..min(m, n) and, for each, its (k-1)-subfaces.
+
+    Entry k is ``(subsets, parents)``: ``subsets`` is ``(C(m, k), k)`` row
+    indices, and ``parents[s, i]`` is the position in entry k-1 of subset s
+    with its i-th row removed.
+    """
+    out = []
+    previous: dict[tuple[int, ...], int] = {(): 0}
+    for k in range(min(m, n) + 1):
+        subsets = _tuples(m, k)
+        parents = np.array(
+            [[previous[s[:i] + s[i + 1 :]] for i in range(k)] for s in map(tuple, subsets)],
+            dtype=np.intp,
+        ).reshape(len(subsets), k)
+        parents.flags.writeable = False  # shared through the cache
+        out.append((subsets, parents))
+        previous = {tuple(s): pos for pos, s in enumerate(subsets.tolist())}
+    return tuple(out)
 
 
 def _solve_fast(
@@ -210,96 +233,137 @@ def _solve_fast(
         bn = np.where(nonzero, bs / norm, b)
 
     groups = _active_sets(m, n)
-    widest = max(len(g) for g in groups)
+    widest = max(len(subsets) for subsets, _ in groups)
     chunk = max(1, _CHUNK_ELEMS // (widest * max(m, n)))
     x = np.full((B, n), np.nan)
     feasible = np.zeros(B, dtype=bool)
     for start in range(0, B, chunk):
         sl = slice(start, start + chunk)
-        y, ok = _fast_chunk(y0[sl], An[sl], bn[sl], groups, tol)
+        # Item-minor layout, (n, m, C) and (m, C): every gather below is then a
+        # 1-D take, and every row test an elementwise op -- numpy is slow at
+        # fancy-indexing short rows and at reducing along a short last axis.
+        AT = np.ascontiguousarray(An[sl].transpose(2, 1, 0))
+        bT = np.ascontiguousarray(bn[sl].T)
+        y, ok = _fast_chunk(y0[sl], AT, bT, groups, tol)
         x[sl] = y / s
         feasible[sl] = ok
     return QPBatchResult(x=x, feasible=feasible)
 
 
 def _fast_chunk(
-    y0: np.ndarray, An: np.ndarray, bn: np.ndarray, groups: tuple[np.ndarray, ...], tol: float
+    y0: np.ndarray,
+    AT: np.ndarray,
+    bT: np.ndarray,
+    groups: tuple[tuple[np.ndarray, np.ndarray], ...],
+    tol: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     C, n = y0.shape
+    m = bT.shape[0]
     best = np.full(C, np.inf)
     best_y = np.full((C, n), np.nan)
-    rows = np.arange(C)
     # An infinite |b| must not loosen the tolerance into accepting everything.
-    b_scale = np.where(np.isfinite(bn), np.abs(bn), 0.0)[:, None, :]
+    b_scale = np.where(np.isfinite(bT), np.abs(bT), 0.0)
+    A_flat = AT.reshape(n, m * C)
+    b_flat = bT.reshape(m * C)
+    bound = np.zeros((C, 1))
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        for k, idx in enumerate(groups):
-            Y, valid = _face_projections(y0, An, bn, idx, k)
-            resid = -bn[:, None, :]
+        for k, (subsets, parents) in enumerate(groups):
+            # A face lies inside each of its subfaces, so projecting onto it
+            # costs at least as much as onto any of them: faces whose bound
+            # cannot beat the best feasible point so far are never computed.
+            if k:
+                bound = reduce(np.maximum, [bound[:, parents[:, i]] for i in range(k)])
+            ci, si = np.nonzero(bound < best[:, None])
+            if ci.size == 0:
+                break
+            flat = [subsets[si, i] * C + ci for i in range(k)]
+            a = [[A_flat[j].take(f) for j in range(n)] for f in flat]
+            r = [b_flat.take(f) for f in flat]
+            y0s = [y0[:, j].take(ci) for j in range(n)]
+            Y, lam, independent = _face_projections(y0s, a, r)
+            obj = sum((Y[j] - y0s[j]) ** 2 for j in range(n))
+            obj = np.where(independent & np.isfinite(obj), obj, np.inf)
+            bound[ci, si] = obj
+            # The optimum projects onto a face with multipliers >= 0; others can't win.
+            size = 1.0 + reduce(np.maximum, [np.abs(v) for v in Y + y0s])
+            keep = obj < best.take(ci)
+            for li in lam:
+                keep &= li >= -tol * size
+            ci, obj = ci[keep], obj[keep]
+            Y = [Yj[keep] for Yj in Y]
+            size = 1.0 + reduce(np.maximum, [np.abs(Yj) for Yj in Y])
+            for i in range(m):
+                resid = sum(AT[j, i].take(ci) * Y[j] for j in range(n)) - bT[i].take(ci)
+                ok = resid <= tol * (size + b_scale[i].take(ci))
+                ci, obj, size = ci[ok], obj[ok], size[ok]
+                Y = [Yj[ok] for Yj in Y]
+            # Per item, the closest feasible candidate of this size, if it beats the best.
+            order = np.lexsort((obj, ci))
+            first = order[np.r_[True, ci[order][1:] != ci[order][:-1]]] if ci.size else order
+            win = first[obj[first] < best[ci[first]]]
+            best[ci[win]] = obj[win]
             for j in range(n):
-                resid = resid + Y[..., j, None] * An[:, None, :, j]
-            slack = tol * (1.0 + b_scale + np.abs(Y).max(axis=-1, keepdims=True))
-            ok = valid & np.all(resid <= slack, axis=-1)
-            obj = np.where(ok, ((Y - y0[:, None, :]) ** 2).sum(axis=-1), np.inf)
-            pick = obj.argmin(axis=1)
-            val = obj[rows, pick]
-            better = val < best
-            best[better] = val[better]
-            best_y[better] = Y[rows[better], pick[better]]
+                best_y[ci[win], j] = Y[j][win]
     return best_y, np.isfinite(best)
 
 
-def _face_projections(
-    y0: np.ndarray, An: np.ndarray, bn: np.ndarray, idx: np.ndarray, k: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Projections of y0 onto {a_i . y = b_i, i in S} for every subset S in idx.
+def _cross(u: list[np.ndarray], v: list[np.ndarray]) -> list[np.ndarray]:
+    return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
 
-    Returns candidates ``(C, N, n)`` and a ``(C, N)`` mask of usable subsets.
+
+def _dot(u: list[np.ndarray], v: list[np.ndarray]) -> np.ndarray:
+    return sum(ui * vi for ui, vi in zip(u, v))
+
+
+def _face_projections(
+    y0: list[np.ndarray], a: list[list[np.ndarray]], r: list[np.ndarray]
+) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+    """Projections of y0 onto the faces {a_i . y = r_i, i = 1..k}, elementwise.
+
+    ``y0[j]`` and ``a[i][j]`` hold coordinate j (of the point, of unit row i)
+    for every face.  Returns the projections per coordinate, the KKT
+    multipliers per row (``y0 - y = sum_i lam_i a_i``), and a mask of the
+    faces whose rows are linearly independent with finite right-hand sides.
     """
-    C, n = y0.shape
-    Y0 = y0[:, None, :]
+    n, k = len(y0), len(a)
     if k == 0:
-        return np.broadcast_to(Y0, (C, 1, n)), np.ones((C, 1), dtype=bool)
-    a = [An[:, idx[:, i], :] for i in range(k)]
-    r = [bn[:, idx[:, i]] for i in range(k)]
+        return y0, [], np.ones(y0[0].shape, dtype=bool)
     if k == 1:
         # Also the vertex formula when n == 1, since a_1^2 == 1.
-        Y = Y0 - a[0] * ((a[0] * Y0).sum(axis=-1) - r[0])[..., None]
-        valid = a[0].any(axis=-1)
+        lam = [_dot(a[0], y0) - r[0]]
+        Y = [y0[j] - a[0][j] * lam[0] for j in range(n)]
+        independent = np.any([aj != 0 for aj in a[0]], axis=0)
     elif k == 2 and n == 2:
-        det = a[0][..., 0] * a[1][..., 1] - a[0][..., 1] * a[1][..., 0]
-        valid = np.abs(det) > _DEGENERATE
-        det = np.where(valid, det, 1.0)
-        Y = (
-            np.stack(
-                [
-                    r[0] * a[1][..., 1] - r[1] * a[0][..., 1],
-                    a[0][..., 0] * r[1] - a[1][..., 0] * r[0],
-                ],
-                axis=-1,
-            )
-            / det[..., None]
-        )
+        (a1x, a1y), (a2x, a2y) = a
+        det = a1x * a2y - a1y * a2x
+        independent = np.abs(det) > _DEGENERATE
+        det = np.where(independent, det, 1.0)
+        Y = [(r[0] * a2y - r[1] * a1y) / det, (a1x * r[1] - a2x * r[0]) / det]
+        vx, vy = y0[0] - Y[0], y0[1] - Y[1]
+        lam = [(vx * a2y - vy * a2x) / det, (a1x * vy - a1y * vx) / det]
     elif k == 2:
         # Line a1.y = b1, a2.y = b2 in 3-D: a point on it via cross products
         # (better conditioned than inverting the Gram matrix), then project.
-        d = np.cross(a[0], a[1])
-        dd = (d * d).sum(axis=-1)
-        valid = dd > _DEGENERATE**2
-        dd = np.where(valid, dd, 1.0)[..., None]
-        p = (r[0][..., None] * np.cross(a[1], d) + r[1][..., None] * np.cross(d, a[0])) / dd
-        Y = p + d * ((d * (Y0 - p)).sum(axis=-1, keepdims=True) / dd)
+        d = _cross(a[0], a[1])
+        dd = _dot(d, d)
+        independent = dd > _DEGENERATE**2
+        dd = np.where(independent, dd, 1.0)
+        p = [(r[0] * u + r[1] * v) / dd for u, v in zip(_cross(a[1], d), _cross(d, a[0]))]
+        t = _dot(d, [y0[j] - p[j] for j in range(3)]) / dd
+        Y = [p[j] + d[j] * t for j in range(3)]
+        v = [y0[j] - Y[j] for j in range(3)]
+        c, g1, g2 = _dot(a[0], a[1]), _dot(a[0], v), _dot(a[1], v)
+        lam = [(g1 - c * g2) / dd, (g2 - c * g1) / dd]
     else:
-        c23 = np.cross(a[1], a[2])
-        det = (a[0] * c23).sum(axis=-1)
-        valid = np.abs(det) > _DEGENERATE
-        det = np.where(valid, det, 1.0)[..., None]
-        Y = (
-            r[0][..., None] * c23
-            + r[1][..., None] * np.cross(a[2], a[0])
-            + r[2][..., None] * np.cross(a[0], a[1])
-        ) / det
-    valid = valid & np.all(np.isfinite(r), axis=0) & np.all(np.isfinite(Y), axis=-1)
-    return Y, valid
+        normals = [_cross(a[1], a[2]), _cross(a[2], a[0]), _cross(a[0], a[1])]
+        det = _dot(a[0], normals[0])
+        independent = np.abs(det) > _DEGENERATE
+        det = np.where(independent, det, 1.0)
+        Y = [sum(r[i] * normals[i][j] for i in range(3)) / det for j in range(3)]
+        v = [y0[j] - Y[j] for j in range(3)]
+        lam = [_dot(v, normals[i]) / det for i in range(3)]
+    independent = independent & np.all(np.isfinite(r), axis=0)
+    return Y, lam, independent
 
 
 # (m, n) -> (problem, x, scale, target, A, b); built once, re-solved through Parameters.
@@ -334,7 +398,11 @@ def _solve_cvxpy(
     prob, x, scale, target, A_par, b_par = _cvxpy_problem(m, n)
     s = np.sqrt(w)
     scale.value = s
-    settings = {"tol_feas": tol, "tol_gap_abs": tol, "tol_gap_rel": tol} if tol > 0 else {}
+    tight = {
+        "tol_feas": max(tol, _CLARABEL_GAP),
+        "tol_gap_abs": _CLARABEL_GAP,
+        "tol_gap_rel": _CLARABEL_GAP,
+    }
     out = np.full((B, n), np.nan)
     feasible = np.zeros(B, dtype=bool)
     for i in range(B):
@@ -347,7 +415,15 @@ def _solve_cvxpy(
             off = bi == np.inf
             A_par.value = np.where(off[:, None], 0.0, A[i])
             b_par.value = np.where(off, 0.0, bi)
-        prob.solve(solver=cp.CLARABEL, **settings)
+        try:
+            prob.solve(solver=cp.CLARABEL, **tight)
+        except cp.error.SolverError:
+            # Tight gaps can stall Clarabel on nearly degenerate data; its
+            # defaults still give a usable, if less accurate, answer.
+            try:
+                prob.solve(solver=cp.CLARABEL)
+            except cp.error.SolverError as exc:
+                raise RuntimeError(f"Clarabel failed on QP {i}") from exc
         if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
             out[i] = x.value
             feasible[i] = True

@@ -1,0 +1,605 @@
+"""Mission files for autopilots and maps: QGroundControl ``.plan``, ``QGC WPL 110``, GeoJSON, KML.
+
+A plan's waypoints (local metres, x east, y north) become a MAVLink mission::
+
+    seq 0   home                 NAV_WAYPOINT, frame GLOBAL (altitude AMSL)
+    seq 1   take off             NAV_TAKEOFF to ``altitude`` above home
+    seq 2.. one NAV_WAYPOINT per waypoint, ``altitude`` above home (frame GLOBAL_RELATIVE_ALT)
+            DO_JUMP back to the first suffix waypoint (a recurrent suffix, ``laps`` >= 2)
+    last    the ending: RETURN_TO_LAUNCH, LAND at the last waypoint, or LOITER_UNLIM there
+
+**DO_JUMP repeat count.** ``param1`` is the target's sequence number (home = 0, as in
+ArduPilot's mission and QGroundControl's ``doJumpId``), ``param2`` the number of *jumps*:
+PX4 (``do_jump_current_count < do_jump_repeat_count``) and ArduPilot
+(``jump_times_run < num_times``) both jump ``param2`` times, so the looped items are flown
+``param2 + 1`` times. ltlplan wants the suffix flown ``laps`` times in all and writes
+``param2 = laps - 1``; with ``laps = 1`` no DO_JUMP is written.
+
+**The ending is checked against the formula** (with Spot) when one is given: the mission's
+word is the prefix labels, the suffix labels ``laps`` times, then for ``rtl`` the labels along
+the way home and home's labels for ever, for ``land`` and ``loiter`` the last waypoint's
+labels for ever. An ending that breaks the formula is replaced by an unlimited loiter at the
+last waypoint, and a warning says so.
+
+Altitudes: the home row and ``plannedHomePosition`` carry the origin's altitude (AMSL); every
+other item is relative to home (MAV_FRAME_GLOBAL_RELATIVE_ALT). GeoJSON and KML carry AMSL
+(origin ``alt`` + ``altitude``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import xml.etree.ElementTree as ET
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from ltlplan.exceptions import InputError
+from ltlplan.export.files import dumps, write_atomic
+from ltlplan.export.geo import LATLON_DECIMALS, Origin, latlon, latlon_many
+from ltlplan.waypoints import Waypoint
+
+GEO_FORMATS = {"qgc", "wpl", "geojson", "kml"}
+SUFFIXES = {".plan": "qgc", ".waypoints": "wpl", ".geojson": "geojson", ".kml": "kml"}
+ENDINGS = ("rtl", "land", "loiter")
+MAX_LAPS = 1000
+
+# MAV_FRAME
+FRAME_GLOBAL = 0
+FRAME_MISSION = 2
+FRAME_GLOBAL_RELATIVE_ALT = 3
+# MAV_CMD
+CMD_NAV_WAYPOINT = 16
+CMD_NAV_LOITER_UNLIM = 17
+CMD_NAV_RETURN_TO_LAUNCH = 20
+CMD_NAV_LAND = 21
+CMD_NAV_TAKEOFF = 22
+CMD_DO_JUMP = 177
+# .plan header values
+QGC_FIRMWARE_TYPE = 12  # MAV_AUTOPILOT_PX4; QGC uses it only for its offline editing settings
+QGC_VEHICLE_TYPE = 2  # MAV_TYPE_QUADROTOR
+GROUND_STATION = "ltlplan"
+
+KML_NS = "http://www.opengis.net/kml/2.2"
+
+NAN = float("nan")
+_NO_YAW = (0.0, 0.0, 0.0, NAN)  # hold 0 s, default radii, yaw NaN = keep the heading mode
+
+LabelsAlong = Callable[[tuple[float, float], tuple[float, float]], list[tuple[str, ...]]]
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One MAVLink mission item (MISSION_ITEM_INT) in degrees and metres.
+
+    ``params`` are param1..param4 (NaN = unset; written as JSON ``null`` in ``.plan``);
+    ``lat``, ``lon``, ``alt`` are x, y, z (0 for items without a position, frame MISSION).
+    ``role`` (home, takeoff, waypoint, jump, rtl, land, loiter) and ``waypoint`` (the index
+    in the plan's waypoints, for role waypoint) describe the item and are not written.
+    """
+
+    command: int
+    frame: int
+    params: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    lat: float = 0.0
+    lon: float = 0.0
+    alt: float = 0.0
+    autocontinue: bool = True
+    role: str = ""
+    waypoint: int | None = None
+
+
+@dataclass(frozen=True)
+class MissionSpec:
+    """What a mission file needs beyond the waypoints.
+
+    ``origin`` ties the local frame to the Earth (None when the workspace has none: the
+    geographic formats then refuse); ``altitude`` is the flight altitude above home in
+    metres; ``home_xy`` the start position (local metres); the recurrent suffix is flown
+    ``laps`` times; ``end`` is ``rtl``, ``land`` or ``loiter``. Bad values are an
+    :class:`InputError` naming the key.
+
+    >>> MissionSpec(Origin(47.4, 8.5, 488.0), altitude=30, home_xy=(0, 0)).end
+    'rtl'
+    """
+
+    origin: Origin | None
+    altitude: float
+    home_xy: tuple[float, float]
+    laps: int = 1
+    end: str = "rtl"
+
+    def __post_init__(self) -> None:
+        alt = self.altitude
+        if isinstance(alt, bool) or not isinstance(alt, (int, float)) or not (
+            math.isfinite(alt) and alt > 0
+        ):
+            raise InputError(
+                f"altitude: must be a finite number of metres above home > 0, got {alt!r}"
+            )
+        laps = self.laps
+        if isinstance(laps, bool) or not isinstance(laps, int) or not 1 <= laps <= MAX_LAPS:
+            raise InputError(f"laps: must be a whole number from 1 to {MAX_LAPS}, got {laps!r}")
+        if self.end not in ENDINGS:
+            raise InputError(f"end: must be one of {', '.join(ENDINGS)}, got {self.end!r}")
+        hx, hy = (float(v) for v in self.home_xy)
+        if not (math.isfinite(hx) and math.isfinite(hy)):
+            raise ValueError(f"home_xy must be finite, got {self.home_xy!r}")
+        object.__setattr__(self, "altitude", float(alt))
+        object.__setattr__(self, "home_xy", (hx, hy))
+        if self.origin is not None and not isinstance(self.origin, Origin):
+            raise TypeError(f"origin must be an Origin or None, got {type(self.origin).__name__}")
+
+
+def _origin_of(spec: MissionSpec | None, fmt: str, source: str = "") -> Origin:
+    if spec is None or spec.origin is None:
+        where = f"{source}: " if source else ""
+        raise InputError(
+            f"{where}origin: the '{fmt}' format needs `origin: {{lat, lon, alt}}` in the workspace"
+        )
+    return spec.origin
+
+
+def _split(waypoints: Sequence[Waypoint]) -> tuple[list[Waypoint], list[Waypoint]]:
+    if not waypoints:
+        raise ValueError("a mission needs at least one waypoint")
+    prefix = [w for w in waypoints if w.phase == "prefix"]
+    suffix = [w for w in waypoints if w.phase == "suffix"]
+    if len(prefix) + len(suffix) != len(waypoints):
+        bad = sorted({w.phase for w in waypoints} - {"prefix", "suffix"})
+        raise ValueError(f"waypoint phase must be 'prefix' or 'suffix', got {bad}")
+    if list(waypoints) != prefix + suffix:
+        raise ValueError("the prefix waypoints must all come before the suffix waypoints")
+    return prefix, suffix
+
+
+def _recurrent(suffix: Sequence[Waypoint]) -> bool:
+    return len({(w.x, w.y) for w in suffix}) > 1
+
+
+def _labels_text(labels) -> str:
+    return ", ".join(sorted(labels)) or "none"
+
+
+def _check_ending(
+    waypoints: Sequence[Waypoint],
+    spec: MissionSpec,
+    formula,
+    aps: Sequence[str],
+    labels_along: LabelsAlong | None,
+    home_labels: Sequence[str],
+) -> tuple[str, list[str]]:
+    """Return the ending to write and the warnings, after checking ``spec.end`` with Spot."""
+    if formula is None:
+        return spec.end, []
+    from ltlplan.interfaces import spot as spot_tool
+
+    text = formula if isinstance(formula, str) else str(formula)
+    f = spot_tool.parse_formula(formula, "formula") if isinstance(formula, str) else formula
+    prefix, suffix = _split(waypoints)
+    flown = [w.labels for w in prefix] + [w.labels for w in suffix] * spec.laps
+    last = waypoints[-1]
+
+    def accepted(end: str) -> bool:
+        if end == "rtl":
+            way = list(labels_along((last.x, last.y), spec.home_xy)) if labels_along else []
+            return spot_tool.lasso_word_accepted(f, flown + way, [tuple(home_labels)], aps)
+        return spot_tool.lasso_word_accepted(f, flown, [last.labels], aps)
+
+    if accepted(spec.end):
+        return spec.end, []
+    laps = f"{spec.laps} lap{'s' if spec.laps != 1 else ''}"
+    if spec.end == "rtl":
+        why = (f"after the plan ({laps} of the suffix), the way home and hovering at home "
+               f"(labels: {_labels_text(home_labels)}) violate it")
+    else:
+        what = "landing" if spec.end == "land" else "hovering"
+        why = (f"after the plan ({laps} of the suffix), {what} at the last waypoint "
+               f"(labels: {_labels_text(last.labels)}) violates it")
+    message = f"end: {spec.end} would break the formula '{text}': {why}"
+    if spec.end == "rtl" and accepted("loiter"):
+        message += "; wrote an unlimited loiter at the last waypoint"
+    else:
+        message += (
+            "; so does hovering at the last waypoint for ever: the mission satisfies the "
+            "formula only as far as its laps go; wrote an unlimited loiter at the last waypoint"
+        )
+    return "loiter", [message]
+
+
+def mission_items(
+    waypoints: Sequence[Waypoint],
+    spec: MissionSpec,
+    formula=None,
+    aps: Sequence[str] = (),
+    labels_along: LabelsAlong | None = None,
+    home_labels: Sequence[str] = (),
+) -> tuple[list[MissionItem], list[str]]:
+    """Return the mission's items and the warnings; ``items[i]`` has sequence number ``i``.
+
+    ``items[0]`` is home (the start position, AMSL), then the take-off, one NAV_WAYPOINT per
+    waypoint, a DO_JUMP over a recurrent suffix (``laps`` >= 2 and more than one distinct
+    suffix point; ``param1`` = the first suffix item's seq, ``param2 = laps - 1`` jumps), and
+    the ending. With ``formula`` (text or Spot formula over ``aps``) the ending is checked:
+    ``labels_along(p, q)`` gives the letters along the straight way from the last waypoint to
+    home (without it the way home adds no letter), ``home_labels`` the APs true at home. An
+    ending that breaks the formula becomes an unlimited loiter at the last waypoint, and the
+    returned warnings say so.
+
+    >>> o = Origin(47.397742, 8.545594, 488.0)
+    >>> wps = [Waypoint(0.0, 0.0, (), "prefix"), Waypoint(50.0, 0.0, ("goal",), "suffix")]
+    >>> items, warnings = mission_items(wps, MissionSpec(o, 30.0, (0.0, 0.0)), "F goal")
+    >>> [i.role for i in items], warnings
+    (['home', 'takeoff', 'waypoint', 'waypoint', 'rtl'], [])
+    >>> items, warnings = mission_items(wps, MissionSpec(o, 30.0, (0.0, 0.0)), "F G goal")
+    >>> items[-1].role, warnings[0].split(":")[0]
+    ('loiter', 'end')
+    """
+    origin = _origin_of(spec, "mission")
+    _, suffix = _split(waypoints)
+    end, warnings = _check_ending(waypoints, spec, formula, aps, labels_along, home_labels)
+
+    alt = spec.altitude
+    home_lat, home_lon = latlon(*spec.home_xy, origin)
+    coords = latlon_many([(w.x, w.y) for w in waypoints], origin)
+    items = [
+        MissionItem(CMD_NAV_WAYPOINT, FRAME_GLOBAL, (0.0, 0.0, 0.0, 0.0),
+                    home_lat, home_lon, origin.alt, role="home"),
+        MissionItem(CMD_NAV_TAKEOFF, FRAME_GLOBAL_RELATIVE_ALT, _NO_YAW,
+                    home_lat, home_lon, alt, role="takeoff"),
+    ]
+    first_suffix_seq = None
+    for k, (w, (lat, lon)) in enumerate(zip(waypoints, coords)):
+        if w.phase == "suffix" and first_suffix_seq is None:
+            first_suffix_seq = len(items)
+        items.append(MissionItem(CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT, _NO_YAW,
+                                 lat, lon, alt, role="waypoint", waypoint=k))
+    if _recurrent(suffix) and spec.laps > 1:
+        items.append(MissionItem(CMD_DO_JUMP, FRAME_MISSION,
+                                 (float(first_suffix_seq), float(spec.laps - 1), 0.0, 0.0),
+                                 role="jump"))
+    last_lat, last_lon = coords[-1]
+    if end == "rtl":
+        items.append(MissionItem(CMD_NAV_RETURN_TO_LAUNCH, FRAME_MISSION, role="rtl"))
+    elif end == "land":
+        items.append(MissionItem(CMD_NAV_LAND, FRAME_GLOBAL_RELATIVE_ALT, _NO_YAW,
+                                 last_lat, last_lon, 0.0, role="land"))
+    else:
+        items.append(MissionItem(CMD_NAV_LOITER_UNLIM, FRAME_GLOBAL_RELATIVE_ALT, _NO_YAW,
+                                 last_lat, last_lon, alt, role="loiter"))
+    return items, warnings
+
+
+def _check_home(items: Sequence[MissionItem]) -> MissionItem:
+    if not items or items[0].frame != FRAME_GLOBAL or items[0].command != CMD_NAV_WAYPOINT:
+        raise ValueError("items[0] must be the home position (from mission_items)")
+    return items[0]
+
+
+def qgc_plan_text(items: Sequence[MissionItem], spec: MissionSpec) -> str:
+    """Return a QGroundControl ``.plan`` (JSON) of the items from :func:`mission_items`.
+
+    Home goes to ``plannedHomePosition`` ``[lat, lon, alt AMSL]``; every other item is a
+    ``SimpleItem`` with seven ``params`` (param1-4, lat, lon, alt; NaN as ``null``) and
+    ``doJumpId`` = its sequence number, which DO_JUMP's param1 names. ``geoFence``,
+    ``rallyPoints`` and ``groundStation`` are always written (MAVSDK, resp. QGC, refuse a file
+    without them).
+
+    >>> o = Origin(47.397742, 8.545594, 488.0)
+    >>> spec = MissionSpec(o, 30.0, (0.0, 0.0))
+    >>> items, _ = mission_items([Waypoint(0.0, 0.0, (), "prefix")], spec)
+    >>> import json; json.loads(qgc_plan_text(items, spec))["mission"]["plannedHomePosition"]
+    [47.397742, 8.545594, 488.0]
+    """
+    home = _check_home(items)
+    plan_items = []
+    for seq, item in enumerate(items[1:], start=1):
+        plan_items.append({
+            "autoContinue": bool(item.autocontinue),
+            "command": int(item.command),
+            "doJumpId": seq,
+            "frame": int(item.frame),
+            "params": [float(p) for p in item.params] + [
+                round(float(item.lat), LATLON_DECIMALS),
+                round(float(item.lon), LATLON_DECIMALS),
+                float(item.alt),
+            ],
+            "type": "SimpleItem",
+        })
+    plan = {
+        "fileType": "Plan",
+        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "groundStation": GROUND_STATION,
+        "mission": {
+            "cruiseSpeed": 15,
+            "firmwareType": QGC_FIRMWARE_TYPE,
+            "globalPlanAltitudeMode": 1,
+            "hoverSpeed": 5,
+            "items": plan_items,
+            "plannedHomePosition": [
+                round(float(home.lat), LATLON_DECIMALS),
+                round(float(home.lon), LATLON_DECIMALS),
+                float(home.alt),
+            ],
+            "vehicleType": QGC_VEHICLE_TYPE,
+            "version": 2,
+        },
+        "rallyPoints": {"points": [], "version": 2},
+        "version": 1,
+    }
+    return dumps(plan, indent=4) + "\n"
+
+
+def _param(value: float) -> str:
+    value = float(value)
+    if not math.isfinite(value):
+        return "0"  # WPL readers differ on "nan"; 0 is what Mission Planner writes
+    return str(int(value)) if value.is_integer() else repr(value)
+
+
+def wpl_text(items: Sequence[MissionItem], spec: MissionSpec) -> str:
+    """Return the items from :func:`mission_items` as a ``QGC WPL 110`` file.
+
+    Row 0 is home (current = 1, frame 0, altitude AMSL); each row holds 12 TAB-separated
+    fields ``seq current frame command p1 p2 p3 p4 lat lon alt autocontinue``, integer
+    columns as integers, lat/lon with 7 decimals, LF line ends. An unset (NaN) param is
+    written as 0.
+
+    >>> o = Origin(47.397742, 8.545594, 488.0)
+    >>> spec = MissionSpec(o, 30.0, (0.0, 0.0))
+    >>> items, _ = mission_items([Waypoint(0.0, 0.0, (), "prefix")], spec)
+    >>> print(wpl_text(items, spec).splitlines()[1].replace("\\t", " "))
+    0 1 0 16 0 0 0 0 47.3977420 8.5455940 488.000000 1
+    """
+    _check_home(items)
+    lines = ["QGC WPL 110"]
+    for seq, item in enumerate(items):
+        fields = [
+            str(seq), "1" if seq == 0 else "0", str(int(item.frame)), str(int(item.command)),
+            *(_param(p) for p in item.params),
+            f"{float(item.lat):.{LATLON_DECIMALS}f}", f"{float(item.lon):.{LATLON_DECIMALS}f}",
+            f"{float(item.alt):.6f}", "1" if item.autocontinue else "0",
+        ]
+        lines.append("\t".join(fields))
+    return "\n".join(lines) + "\n"
+
+
+def _default_path(waypoints: Sequence[Waypoint], spec: MissionSpec) -> list[tuple[float, float]]:
+    _, suffix = _split(waypoints)
+    path = [spec.home_xy] + [(w.x, w.y) for w in waypoints]
+    if _recurrent(suffix):
+        path.append((suffix[0].x, suffix[0].y))
+    return path
+
+
+def _dedupe(points) -> list[tuple[float, float]]:
+    out: list[tuple[float, float]] = []
+    for p in points:
+        q = (float(p[0]), float(p[1]))
+        if not (math.isfinite(q[0]) and math.isfinite(q[1])):
+            raise ValueError(f"path point {p!r} is not finite")
+        if not out or out[-1] != q:
+            out.append(q)
+    return out
+
+
+def _features(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy, fmt: str):
+    """Return (home, [(waypoint, lat, lon)], path [(lat, lon)]) for the map formats."""
+    origin = _origin_of(spec, fmt)
+    _split(waypoints)
+    home = latlon(*spec.home_xy, origin)
+    coords = latlon_many([(w.x, w.y) for w in waypoints], origin)
+    path = _dedupe(_default_path(waypoints, spec) if path_xy is None else path_xy)
+    return home, list(zip(waypoints, coords)), latlon_many(path, origin) if len(path) > 1 else []
+
+
+def geojson_text(
+    waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy=None
+) -> str:
+    """Return a GeoJSON FeatureCollection: home, one Point per waypoint, the path.
+
+    Coordinates are ``[lon, lat, alt]`` (RFC 7946 order), lat/lon with 7 decimals, alt AMSL:
+    the origin's ``alt`` for home, ``alt + altitude`` for the waypoints and the path. Each
+    waypoint's properties hold ``index``, ``labels``, ``phase``, its local ``x``/``y`` and
+    ``alt_rel`` (above home). The path is ``path_xy`` when given (local metres), else home,
+    the waypoints, and back to the first suffix waypoint when the suffix is a loop.
+
+    >>> o = Origin(47.397742, 8.545594, 488.0)
+    >>> text = geojson_text([Waypoint(50.0, 0.0, ("a",), "prefix")], MissionSpec(o, 30, (0, 0)))
+    >>> import json; json.loads(text)["features"][1]["geometry"]["coordinates"]
+    [8.5462563, 47.397742, 518.0]
+    """
+    (home_lat, home_lon), wps, path = _features(waypoints, spec, path_xy, "geojson")
+    ground = spec.origin.alt
+    flight = ground + spec.altitude
+    features = [{
+        "type": "Feature",
+        "geometry": {"type": "Point", "coordinates": [home_lon, home_lat, ground]},
+        "properties": {"name": "home", "role": "home", "x": spec.home_xy[0],
+                       "y": spec.home_xy[1], "alt_rel": 0.0},
+    }]
+    for k, (w, (lat, lon)) in enumerate(wps):
+        features.append({
+            "type": "Feature",
+            "geometry": {"type": "Point", "coordinates": [lon, lat, flight]},
+            "properties": {"name": f"waypoint {k}", "role": "waypoint", "index": k,
+                           "labels": list(w.labels), "phase": w.phase,
+                           "x": float(w.x), "y": float(w.y), "alt_rel": spec.altitude},
+        })
+    if path:
+        features.append({
+            "type": "Feature",
+            "geometry": {"type": "LineString",
+                         "coordinates": [[lon, lat, flight] for lat, lon in path]},
+            "properties": {"name": "path", "role": "path", "alt_rel": spec.altitude},
+        })
+    collection = {
+        "type": "FeatureCollection",
+        "altitude_reference": "metres above mean sea level (origin alt + altitude)",
+        "features": features,
+    }
+    return dumps(collection) + "\n"
+
+
+def trajectory_geojson_text(xy_array, spec: MissionSpec) -> str:
+    """Return a flown trajectory as a GeoJSON FeatureCollection with one LineString.
+
+    ``xy_array`` has one row per sample, its first two columns x (east) and y (north) in
+    metres (more columns, such as a heading, are ignored); the line is at the flight altitude
+    AMSL (origin ``alt`` + ``altitude``), coordinates ``[lon, lat, alt]`` with 7 decimals.
+
+    >>> import json, numpy as np
+    >>> o = Origin(47.397742, 8.545594, 488.0)
+    >>> t = json.loads(trajectory_geojson_text(np.array([[0, 0], [50, 0]]), MissionSpec(o, 30, (0, 0))))
+    >>> t["features"][0]["geometry"]["coordinates"][1]
+    [8.5462563, 47.397742, 518.0]
+    """
+    import numpy as np
+
+    origin = _origin_of(spec, "geojson")
+    pts = np.asarray(xy_array, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] < 2:
+        raise ValueError(f"the trajectory must be an (n, 2) array, got shape {pts.shape}")
+    pts = pts[:, :2]
+    if not np.isfinite(pts).all():
+        raise ValueError("the trajectory holds NaN or infinite coordinates")
+    flight = origin.alt + spec.altitude
+    coords = [[lon, lat, flight] for lat, lon in latlon_many(pts, origin)]
+    if len(coords) == 1:
+        coords = coords * 2  # a LineString needs two positions
+    feature = {
+        "type": "Feature",
+        "geometry": {"type": "LineString", "coordinates": coords},
+        "properties": {"name": "trajectory", "role": "trajectory", "samples": len(pts),
+                       "alt_rel": spec.altitude},
+    }
+    return dumps({"type": "FeatureCollection",
+                  "altitude_reference": "metres above mean sea level (origin alt + altitude)",
+                  "features": [feature]}) + "\n"
+
+
+_XML_INVALID = re.compile("[^\u0009\u000a\u000d\u0020-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+
+
+def _xml_text(text: str) -> str:
+    """Return ``text`` without the characters XML 1.0 cannot hold (ElementTree escapes the rest)."""
+    return _XML_INVALID.sub("\ufffd", str(text))
+
+
+def _kml_coords(points: Sequence[tuple[float, float, float]]) -> str:
+    return " ".join(f"{lon:.{LATLON_DECIMALS}f},{lat:.{LATLON_DECIMALS}f},{alt:.3f}"
+                    for lat, lon, alt in points)
+
+
+def kml_text(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy=None) -> str:
+    """Return a KML 2.2 document for Google Earth: home, the waypoints, and the path.
+
+    Written with :mod:`xml.etree.ElementTree` (labels are escaped, never pasted into markup).
+    Altitudes are ``absolute`` (above mean sea level: origin ``alt`` + ``altitude``; KML's
+    ``relativeToGround`` means above terrain, not above home). Coordinates are
+    ``lon,lat,alt``. Each waypoint Placemark has ``labels`` and ``phase`` in ExtendedData.
+    The path is as in :func:`geojson_text`.
+
+    >>> o = Origin(47.397742, 8.545594, 488.0)
+    >>> text = kml_text([Waypoint(50.0, 0.0, ("a",), "prefix")], MissionSpec(o, 30, (0, 0)))
+    >>> "<coordinates>8.5462563,47.3977420,518.000</coordinates>" in text
+    True
+    """
+    (home_lat, home_lon), wps, path = _features(waypoints, spec, path_xy, "kml")
+    ground = spec.origin.alt
+    flight = ground + spec.altitude
+
+    def sub(parent, tag: str, text: str | None = None):
+        el = ET.SubElement(parent, f"{{{KML_NS}}}{tag}")
+        if text is not None:
+            el.text = _xml_text(text)
+        return el
+
+    def placemark(parent, name: str, description: str, data: dict, geometry: str, points):
+        pm = sub(parent, "Placemark")
+        sub(pm, "name", name)
+        sub(pm, "description", description)
+        if data:
+            ext = sub(pm, "ExtendedData")
+            for key, value in data.items():
+                d = sub(ext, "Data")
+                d.set("name", key)
+                sub(d, "value", value)
+        geom = sub(pm, geometry)
+        sub(geom, "altitudeMode", "absolute")
+        sub(geom, "coordinates", _kml_coords(points))
+
+    root = ET.Element(f"{{{KML_NS}}}kml")
+    doc = sub(root, "Document")
+    sub(doc, "name", "ltlplan mission")
+    sub(doc, "description",
+        f"altitudes above mean sea level; flight altitude {spec.altitude:g} m above home")
+    placemark(doc, "home", "start position, on the ground", {"role": "home"}, "Point",
+              [(home_lat, home_lon, ground)])
+    folder = sub(doc, "Folder")
+    sub(folder, "name", "waypoints")
+    for k, (w, (lat, lon)) in enumerate(wps):
+        labels = ", ".join(w.labels) or "none"
+        placemark(folder, f"{k}: {labels}", f"waypoint {k} ({w.phase}); labels: {labels}",
+                  {"index": str(k), "labels": ";".join(w.labels), "phase": w.phase,
+                   "x": repr(float(w.x)), "y": repr(float(w.y))},
+                  "Point", [(lat, lon, flight)])
+    if path:
+        placemark(doc, "path", "the planned path at the flight altitude", {"role": "path"},
+                  "LineString", [(lat, lon, flight) for lat, lon in path])
+    ET.register_namespace("", KML_NS)
+    ET.indent(root)
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n'
+            + ET.tostring(root, encoding="unicode") + "\n")
+
+
+def write_mission(
+    path: str | Path,
+    fmt: str,
+    waypoints: Sequence[Waypoint],
+    spec: MissionSpec | None,
+    *,
+    formula=None,
+    aps: Sequence[str] = (),
+    labels_along: LabelsAlong | None = None,
+    home_labels: Sequence[str] = (),
+    path_xy=None,
+    source: str = "",
+) -> list[str]:
+    """Write the waypoints to ``path`` atomically in ``fmt``; return the warnings.
+
+    ``fmt`` is one of :data:`GEO_FORMATS` (qgc, wpl, geojson, kml) or ``csv``/``json``
+    (local metres, ``spec`` unused). ``formula``, ``aps``, ``labels_along`` and
+    ``home_labels`` check the mission ending (qgc, wpl; see :func:`mission_items`),
+    ``path_xy`` is the drawn path (geojson, kml). A geographic format without
+    ``spec.origin`` is an :class:`InputError` naming ``source`` (the workspace) when given.
+    Each warning starts with ``path``.
+
+    >>> import tempfile, os
+    >>> spec = MissionSpec(Origin(47.397742, 8.545594, 488.0), 30.0, (0.0, 0.0))
+    >>> out = os.path.join(tempfile.mkdtemp(), "m.plan")
+    >>> write_mission(out, "qgc", [Waypoint(5.0, 0.0, ("goal",), "suffix")], spec,
+    ...               formula="F goal")
+    []
+    """
+    if fmt in ("csv", "json"):
+        from ltlplan.export.waypoints import write_waypoints
+
+        write_waypoints(path, waypoints, fmt)
+        return []
+    if fmt not in GEO_FORMATS:
+        known = ", ".join(["csv", "json", *sorted(GEO_FORMATS)])
+        raise InputError(f"--format: unknown format {fmt!r}; known: {known}")
+    _origin_of(spec, fmt, source or str(path))
+    warnings: list[str] = []
+    if fmt in ("qgc", "wpl"):
+        items, warnings = mission_items(waypoints, spec, formula, aps, labels_along,
+                                        home_labels)
+        text = qgc_plan_text(items, spec) if fmt == "qgc" else wpl_text(items, spec)
+    elif fmt == "geojson":
+        text = geojson_text(waypoints, spec, path_xy)
+    else:
+        text = kml_text(waypoints, spec, path_xy)
+    write_atomic(path, text)
+    return [f"{path}: {w}" for w in warnings]

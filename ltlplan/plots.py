@@ -1,0 +1,118 @@
+"""Figures: the site with the plan and the flown path (as the paper's Figure 1), and time
+series of the closed loop. matplotlib is imported here only, and only when a plot is made."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ltlplan.geometry import Disc, Rect
+from ltlplan.workspace import Workspace
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def draw_site(ax, ws: Workspace) -> None:
+    """Draw bounds, obstacles (filled, safety margins dashed) and regions on ``ax``."""
+    from matplotlib.patches import Circle, Rectangle
+
+    xmin, xmax, ymin, ymax = ws.bounds
+    for ob in ws.obstacles:
+        if len(ob.core) == 1:
+            ax.add_patch(Circle(ob.center, ob.radius, color="tab:red", alpha=0.8, lw=0))
+            ax.add_patch(Circle(ob.center, ob.safety_radius, fill=False, ls="--",
+                                color="tab:red", lw=1.2))
+            ax.annotate(ob.name, ob.center, ha="center", va="center", fontsize=7,
+                        color="white")
+        else:
+            xs, ys = zip(*ob.core)
+            ax.plot(xs, ys, color="tab:red", lw=2)
+    for region in ws.regions:
+        shape = region.shape
+        if isinstance(shape, Disc):
+            patch = Circle(shape.center, shape.radius, color="tab:green", alpha=0.3)
+        elif isinstance(shape, Rect):
+            patch = Rectangle(shape.min, shape.max[0] - shape.min[0],
+                              shape.max[1] - shape.min[1], color="tab:green", alpha=0.3)
+        else:
+            continue
+        ax.add_patch(patch)
+        ax.annotate(region.name, region.interior_point(), ha="center", va="center",
+                    fontsize=8, color="darkgreen")
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def save_trajectories(result, path: str | Path) -> Path:
+    """Save the site, the waypoints and every flown path of a simulation as a PNG."""
+    plt = _pyplot()
+    ws = result.workspace
+    fig, ax = plt.subplots(figsize=(7, 7 * (ws.bounds[3] - ws.bounds[2])
+                                    / (ws.bounds[1] - ws.bounds[0]) + 0.5))
+    draw_site(ax, ws)
+    wps = result.plan.waypoints
+    if wps:
+        ax.plot([w.x for w in wps], [w.y for w in wps], "k:", lw=1, label="plan")
+        ax.plot([w.x for w in wps], [w.y for w in wps], "ko", ms=3)
+    rolls = result.rollouts
+    runs = rolls.states.shape[1]
+    for k in range(runs):
+        n = int(rolls.steps[k])
+        xy = rolls.states[:n, k, :2]
+        ax.plot(xy[:, 0], xy[:, 1], color="tab:blue", lw=1.6 if runs == 1 else 0.5,
+                alpha=1.0 if runs == 1 else 0.25, label="trajectory" if k == 0 else None)
+    ax.plot(*ws.start[:2], "b^", ms=8, label="start")
+    ax.set_title(f"{ws.name or Path(ws.path).stem}: {result.plan.formula}"
+                 + (f" ({runs} runs)" if runs > 1 else ""))
+    ax.legend(loc="lower right", fontsize=8)
+    return _save(fig, path)
+
+
+def save_timeseries(result, path: str | Path, k: int = 0) -> Path:
+    """Save h_min, v, omega and lambda of rollout ``k`` against time as a PNG."""
+    from ltlplan.sim.simulate import clearances
+
+    plt = _pyplot()
+    rolls = result.rollouts
+    n = int(rolls.steps[k])
+    t = rolls.t[:n]
+    h_safe, _ = clearances(result.workspace, rolls.states[:n, k, :2])
+    fig, axes = plt.subplots(4, 1, figsize=(7, 7), sharex=True)
+    series = [(h_safe, "h_min [m]"), (rolls.v[:n, k], "v [m/s]"),
+              (rolls.omega[:n, k], "omega [rad/s]"), (rolls.lam[:n, k], "lambda")]
+    for ax, (values, label) in zip(axes, series):
+        ax.plot(t, values, lw=1.2)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].axhline(0.0, color="tab:red", ls="--", lw=1)
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _save(fig, path: str | Path) -> Path:
+    import os
+    import tempfile
+
+    plt = _pyplot()
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=120, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+

@@ -1,0 +1,75 @@
+"""Files of a simulation: trajectory CSV, per-run CSV, plots; all written atomically."""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+from ltlplan.exceptions import InputError
+from ltlplan.export.files import write_atomic
+from ltlplan.geometry import labels_at
+from ltlplan.sim.dynamics import wrap_angle
+from ltlplan.sim.simulate import MODE_NAMES, SimResult, clearances
+
+TRAJECTORY_COLUMNS = ["t", "x", "y", "theta", "v", "omega", "lambda", "mode", "h_min",
+                      "h_physical_min", "target", "labels"]
+
+
+def trajectory_csv(result: SimResult, k: int = 0) -> str:
+    """Return rollout ``k`` as CSV, one row per step (labels with safety radii)."""
+    ws = result.workspace
+    rolls = result.rollouts
+    n = int(rolls.steps[k])
+    xy = rolls.states[:n, k, :2]
+    h_safe, h_hard = clearances(ws, xy)
+    letters = labels_at(ws.obstacles, ws.regions, xy)
+    buf = io.StringIO()
+    out = csv.writer(buf, lineterminator="\n")
+    out.writerow(TRAJECTORY_COLUMNS)
+    theta = wrap_angle(rolls.states[:n, k, 2])
+    for i in range(n):
+        out.writerow([
+            f"{rolls.t[i]:.6f}", repr(float(xy[i, 0])), repr(float(xy[i, 1])),
+            repr(float(theta[i])), repr(float(rolls.v[i, k])), repr(float(rolls.omega[i, k])),
+            repr(float(rolls.lam[i, k])), MODE_NAMES[rolls.mode[i, k]],
+            repr(float(h_safe[i])), repr(float(h_hard[i])), int(rolls.target[i, k]),
+            ";".join(letters[i]),
+        ])
+    return buf.getvalue()
+
+
+def runs_csv(result: SimResult) -> str:
+    """Return one row per rollout: its seed and verdicts."""
+    buf = io.StringIO()
+    out = csv.writer(buf, lineterminator="\n")
+    cols = ["run", "seed", "reached", "spec_satisfied", "min_clearance",
+            "min_physical_clearance", "time_to_goal", "steps", "stalls", "relaxed_steps",
+            "fallback_steps"]
+    out.writerow(cols)
+    for k, m in enumerate(result.metrics):
+        out.writerow([k, result.seed + k, m.reached, m.spec_satisfied, m.min_clearance,
+                      m.min_physical_clearance, "" if m.time_to_goal is None else m.time_to_goal,
+                      m.steps, m.stalls, m.relaxed_steps, m.fallback_steps])
+    return buf.getvalue()
+
+
+def write_outputs(result: SimResult, out_dir: str | Path, plots: bool = True) -> dict:
+    """Write the simulation's files into ``out_dir``; return their paths by kind."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: -o: exists and is not a folder; name a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    files: dict = {"csv": None, "plots": []}
+    if len(result.metrics) == 1:
+        files["csv"] = str(write_atomic(out / "trajectory.csv", trajectory_csv(result)))
+    else:
+        files["csv"] = str(write_atomic(out / "runs.csv", runs_csv(result)))
+    if plots:
+        from ltlplan.plots import save_timeseries, save_trajectories
+
+        files["plots"].append(str(save_trajectories(result, out / "trajectory.png")))
+        if len(result.metrics) == 1:
+            files["plots"].append(str(save_timeseries(result, out / "timeseries.png")))
+    return files
+
