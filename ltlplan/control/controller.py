@@ -57,10 +57,21 @@ def lookahead_points(states: np.ndarray, lookahead: float) -> np.ndarray:
 def barriers(obstacles: tuple[Obstacle, ...], q: np.ndarray, lookahead: float) -> Barriers:
     """Return the barrier values and gradients of every obstacle at the points ``q``."""
     count = len(obstacles)
+    points = [k for k, ob in enumerate(obstacles) if len(ob.core) == 1]
     dist = np.empty((len(q), count))
     normal = np.empty((len(q), count, 2))
+    if points:
+        # all point obstacles at once: the per-step cost must not grow with Python calls
+        centers = np.array([obstacles[k].core[0] for k in points])
+        diff = q[:, None, :] - centers[None]
+        d = np.sqrt(np.einsum("bkc,bkc->bk", diff, diff))
+        dist[:, points] = d
+        normal[:, points] = np.where(
+            d[..., None] > 0, diff / np.where(d > 0, d, 1.0)[..., None], np.array([1.0, 0.0])
+        )
     for k, ob in enumerate(obstacles):
-        dist[:, k], normal[:, k] = ob.distance_and_normal(q)
+        if len(ob.core) > 1:
+            dist[:, k], normal[:, k] = ob.distance_and_normal(q)
     safety = np.array([ob.safety_radius for ob in obstacles])
     hard = np.array([ob.keep_out(relaxed=True) for ob in obstacles])
     return Barriers(
@@ -127,10 +138,11 @@ class ControlLaw:
     def _box_rows(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         c, s = np.cos(theta), np.sin(theta)
         veh = self.vehicle
-        rows = np.stack([
-            np.stack([c, s], 1), np.stack([-c, -s], 1),
-            np.stack([-s, c], 1), np.stack([s, -c], 1),
-        ], 1)
+        rows = np.empty((len(theta), 4, 2))
+        rows[:, 0, 0], rows[:, 0, 1] = c, s
+        rows[:, 1, 0], rows[:, 1, 1] = -c, -s
+        rows[:, 2, 0], rows[:, 2, 1] = -s, c
+        rows[:, 3, 0], rows[:, 3, 1] = s, -c
         lw = veh.lookahead * veh.omega_max
         rhs = np.broadcast_to(np.array([veh.v_max, veh.v_max, lw, lw]), (len(theta), 4))
         return rows, rhs

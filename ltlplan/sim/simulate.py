@@ -109,9 +109,9 @@ def fly(ws: Workspace, law: ControlLaw, fp: FlightPlan, runs: int = 1, seed: int
     """
     p, veh = ws.controller, ws.vehicle
     dt = p.dt
-    max_steps = int(math.ceil(p.t_max / dt - 1e-9))
-    window = max(1, int(round(p.stall_window / dt)))
-    hold_steps = int(round(p.hold_time / dt))
+    max_steps = math.ceil(p.t_max / dt - 1e-9)
+    window = max(1, round(p.stall_window / dt))
+    hold_steps = round(p.hold_time / dt)
     sigma = np.asarray(ws.noise.sigma, dtype=float) * noise_scale
     noisy = bool(np.any(sigma > 0))
     stream = NoiseStream(seed, runs) if noisy else None
@@ -123,6 +123,7 @@ def fly(ws: Workspace, law: ControlLaw, fp: FlightPlan, runs: int = 1, seed: int
     reached_at = np.full(runs, -1, dtype=np.int64)
     done = np.zeros(runs, dtype=bool)
     lap_step = np.full(runs, -1, dtype=np.int64)
+    # distances to the current target over the last stall window, as a ring buffer
     history = np.full((window + 1, runs), np.nan)
     since_switch = np.zeros(runs, dtype=np.int64)
     perturb_left = np.zeros(runs, dtype=np.int64)
@@ -170,11 +171,12 @@ def fly(ws: Workspace, law: ControlLaw, fp: FlightPlan, runs: int = 1, seed: int
             reached_at[final] = step
         rec_target[step] = target_idx
         dist = np.hypot(*(q - target).T)
-        history = np.roll(history, -1, axis=0)
-        history[-1] = dist
+        slot = step % (window + 1)
+        oldest = history[(step + 1) % (window + 1)]
+        history[slot] = dist
         since_switch += 1
         stalled = (
-            (since_switch > window) & (history[0] - dist < p.stall_distance) & (dist >= tol)
+            (since_switch > window) & (oldest - dist < p.stall_distance) & (dist >= tol)
             & (perturb_left == 0) & (reached_at < 0) & alive & (law.mode != HOLD)
         )
         if stalled.any() and law.obstacles:

@@ -1,0 +1,186 @@
+"""The closed loop, checked from what it writes: clearances, visits, kinematics, bounds."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from ltlplan.cli import main
+from ltlplan.control.controller import NOMINAL, ControlLaw
+from ltlplan.sim.outputs import trajectory_csv
+from ltlplan.sim.simulate import FlightPlan, fly, simulate
+from ltlplan.workspace import load_workspace, workspace_from_dict
+
+PAPER = "workspaces/paper_fig1.yaml"
+
+
+def read_rows(text: str) -> list[dict]:
+    return list(csv.DictReader(text.splitlines()))
+
+
+def recomputed_clearance(ws, xs, ys) -> np.ndarray:
+    """min over obstacles of |p - c| - safety_radius, from the CSV positions alone."""
+    h = np.full(len(xs), np.inf)
+    for ob in ws.obstacles:
+        cx, cy = ob.core[0]
+        h = np.minimum(h, np.hypot(xs - cx, ys - cy) - ob.safety_radius)
+    return h
+
+
+@pytest.fixture(scope="module")
+def paper_run():
+    return simulate(PAPER, noise_scale=0)
+
+
+def test_paper_scene_reaches_goal_outside_safety_margin(paper_run):
+    rows = read_rows(trajectory_csv(paper_run))
+    ws = paper_run.workspace
+    xs = np.array([float(r["x"]) for r in rows])
+    ys = np.array([float(r["y"]) for r in rows])
+    h = recomputed_clearance(ws, xs, ys)
+    assert h.min() >= 0
+    assert np.allclose(h, [float(r["h_min"]) for r in rows])
+    # the goal disc is visited, recomputed from positions
+    goal = ws.regions[0].shape
+    inside = np.hypot(xs - goal.center[0], ys - goal.center[1]) <= goal.radius
+    assert inside.any() and inside[-1]
+    labels_col = ["goal" in r["labels"].split(";") for r in rows]
+    assert labels_col == inside.tolist()
+    m = paper_run.metrics[0]
+    assert m.reached and m.spec_satisfied and m.min_clearance == pytest.approx(h.min())
+
+
+def test_noise_free_trajectory_obeys_unicycle_kinematics_and_bounds(paper_run):
+    rows = read_rows(trajectory_csv(paper_run))
+    ws = paper_run.workspace
+    dt = ws.controller.dt
+    arr = {k: np.array([float(r[k]) for r in rows]) for k in ("x", "y", "theta", "v", "omega")}
+    dx = np.diff(arr["x"])
+    dy = np.diff(arr["y"])
+    dth = np.angle(np.exp(1j * np.diff(arr["theta"])))
+    v, w, th = arr["v"][:-1], arr["omega"][:-1], arr["theta"][:-1]
+    assert np.allclose(dx, v * np.cos(th) * dt, atol=1e-9)
+    assert np.allclose(dy, v * np.sin(th) * dt, atol=1e-9)
+    assert np.allclose(dth, w * dt, atol=1e-9)
+    assert np.all(np.abs(arr["v"]) <= ws.vehicle.v_max + 1e-12)
+    assert np.all(np.abs(arr["omega"]) <= ws.vehicle.omega_max + 1e-12)
+    assert np.all((arr["theta"] > -math.pi) & (arr["theta"] <= math.pi))
+
+
+def test_paper_scene_hundred_noisy_runs_stay_safe_and_reach():
+    r = simulate(PAPER, runs=100, seed=7)
+    s = r.summary()
+    assert s["runs"] == 100
+    assert s["success_rate"] == 1.0
+    assert s["safety_violation_rate"] == 0.0
+    assert s["min_clearance"]["min"] >= 0
+    # recompute one run's clearance from its states
+    k = int(np.argmin([m.min_clearance for m in r.metrics]))
+    n = int(r.rollouts.steps[k])
+    xy = r.rollouts.states[:n, k, :2]
+    h = recomputed_clearance(r.workspace, xy[:, 0], xy[:, 1])
+    assert h.min() == pytest.approx(s["min_clearance"]["min"])
+
+
+def test_rollout_noise_depends_on_its_seed_not_the_batch():
+    ws = load_workspace(PAPER)
+    a = simulate(ws, runs=3, seed=10)
+    b = simulate(ws, runs=1, seed=12)
+    n = int(b.rollouts.steps[0])
+    assert np.array_equal(a.rollouts.states[:n, 2], b.rollouts.states[:n, 0])
+
+
+def head_on(delta: float):
+    ws = workspace_from_dict({
+        "bounds": {"x": [0, 10], "y": [0, 10]}, "grid": {"resolution": 0.5},
+        "start": {"x": 1.0, "y": 5.0, "theta": 0.0},
+        "obstacles": [{"name": "tower", "center": [5, 5], "radius": 0.5,
+                       "safety_radius": 1.0}],
+        "regions": [{"name": "goal", "disc": {"center": [9, 5], "radius": 0.5}}],
+        "controller": {"delta": delta, "t_max": 60},
+    }, "head_on")
+    law = ControlLaw(ws.obstacles, ws.vehicle, ws.controller, mode=NOMINAL)
+    fp = FlightPlan(np.array([[9.0, 5.0]]), (frozenset({"goal"}),), None)
+    rolls = fly(ws, law, fp, noise_scale=0)
+    return ws, rolls
+
+
+def test_head_on_symmetric_scene_is_escaped_by_the_stall_perturbation():
+    ws, stuck = head_on(delta=0.0)
+    assert np.isnan(stuck.time_to_goal[0])  # the symmetric potential field stalls
+    ws, rolls = head_on(delta=ws.controller.delta or 0.3)
+    assert rolls.stalls[0] >= 1
+    assert np.isfinite(rolls.time_to_goal[0])
+    xy = rolls.states[: int(rolls.steps[0]), 0, :2]
+    assert recomputed_clearance(ws, xy[:, 0], xy[:, 1]).min() >= 0
+
+
+def test_infeasible_mode_holds_inside_the_safe_set():
+    r = simulate("workspaces/enclosed.yaml", runs=5, seed=3)
+    assert r.classification == "infeasible"
+    for k in range(5):
+        n = int(r.rollouts.steps[k])
+        xy = r.rollouts.states[:n, k, :2]
+        assert recomputed_clearance(r.workspace, xy[:, 0], xy[:, 1]).min() >= 0
+        assert np.hypot(*(xy - xy[0]).T).max() < 1.0
+    assert not any(m.reached for m in r.metrics)
+
+
+def test_possibly_feasible_mode_never_enters_a_physical_radius():
+    r = simulate("workspaces/narrow_gap.yaml", runs=10, seed=1)
+    assert r.classification == "possibly_feasible"
+    ws = r.workspace
+    for k in range(10):
+        n = int(r.rollouts.steps[k])
+        xy = r.rollouts.states[:n, k, :2]
+        phys = np.full(n, np.inf)
+        for ob in ws.obstacles:
+            phys = np.minimum(phys, np.hypot(*(xy - ob.core[0]).T) - ob.radius)
+        assert phys.min() >= 0
+    assert r.summary()["collision_rate"] == 0.0
+    assert r.metrics[0].spec_satisfied and r.metrics[0].spec_satisfied_safe is False
+
+
+def test_fast_and_cvxpy_backends_fly_the_same_trajectory():
+    ws = load_workspace(PAPER)
+    ws = dataclasses.replace(ws, controller=dataclasses.replace(ws.controller, t_max=6.0))
+    a = simulate(ws, noise_scale=0, qp="fast").rollouts
+    b = simulate(ws, noise_scale=0, qp="cvxpy").rollouts
+    assert (a.lam > 0).sum() > 20  # the QP was really in charge for a while
+    assert a.states.shape == b.states.shape
+    assert np.abs(a.states[..., :2] - b.states[..., :2]).max() < 1e-3
+
+
+def test_cli_simulate_contract(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "out"
+    res = runner.invoke(main, ["simulate", PAPER, "--noise-scale", "0", "-o", str(out),
+                               "--json", "--no-plots"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout, parse_constant=lambda c: pytest.fail(f"non-JSON {c}"))
+    for key in ("classification", "reached", "spec_satisfied", "min_clearance",
+                "min_physical_clearance", "steps", "duration", "time_to_goal", "stalls",
+                "relaxed_steps", "fallback_steps", "csv", "plots"):
+        assert key in data
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    for col in ("t", "x", "y", "theta", "v", "omega", "lambda", "mode", "h_min", "labels"):
+        assert col in header
+    assert data["steps"] == len((out / "trajectory.csv").read_text().splitlines()) - 1
+
+
+def test_cli_simulate_exit_codes(tmp_path):
+    runner = CliRunner()
+    base = ["-o", str(tmp_path), "--no-plots", "--noise-scale", "0"]
+    assert runner.invoke(main, ["simulate", "workspaces/enclosed.yaml", *base]).exit_code == 1
+    assert runner.invoke(main, ["simulate", "workspaces/narrow_gap.yaml", *base]).exit_code == 3
+    # a flight that runs out of time on a feasible site is a failed flight: exit 5
+    short = tmp_path / "short.yaml"
+    short.write_text(open(PAPER).read() + "controller: {t_max: 3}\n")
+    assert runner.invoke(main, ["simulate", str(short), *base]).exit_code == 5
+    assert runner.invoke(main, ["simulate", PAPER, "--runs", "0", *base]).exit_code == 2
