@@ -1,0 +1,27 @@
+"""ltlplan: LTL mission planning for aerial robots.
+
+>>> from ltlplan import plan
+>>> plan("workspaces/paper_fig1.yaml").classification  # doctest: +SKIP
+'feasible'
+"""
+
+from __future__ import annotations
+
+__all__ = ["check", "load_workspace", "plan", "simulate"]
+
+
+def __getattr__(name: str):
+    # lazy, so that `import ltlplan` stays cheap and never pulls in cvxpy or matplotlib
+    if name in ("check", "plan"):
+        from ltlplan import main
+
+        return getattr(main, name)
+    if name == "load_workspace":
+        from ltlplan.workspace import load_workspace
+
+        return load_workspace
+    if name == "simulate":
+        from ltlplan.sim.simulate import simulate
+
+        return simulate
+    raise AttributeError(name)
