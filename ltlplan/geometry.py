@@ -15,6 +15,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
+from shapely.geometry import LineString, Point
+from shapely.geometry import Polygon as ShapelyPolygon
+from shapely.ops import substring
 
 
 def _as_points(points) -> np.ndarray:
@@ -38,34 +42,6 @@ def point_segment_distance(points, a, b) -> np.ndarray:
     t = np.clip((pts - a) @ ab / denom, 0.0, 1.0)
     nearest = a + t[:, None] * ab
     return np.hypot(*(pts - nearest).T)
-
-
-def segment_segment_distance(p, q, a, b) -> float:
-    """Return the least distance between segment ``p``-``q`` and segment ``a``-``b``.
-
-    >>> segment_segment_distance([0, 0], [2, 0], [1, -1], [1, 1])
-    0.0
-    """
-    p, q, a, b = (np.asarray(v, dtype=float) for v in (p, q, a, b))
-
-    def cross(u, v):
-        return u[0] * v[1] - u[1] * v[0]
-
-    d1, d2 = q - p, b - a
-    denom = cross(d1, d2)
-    if denom != 0.0:
-        t = cross(a - p, d2) / denom
-        s = cross(a - p, d1) / denom
-        if 0.0 <= t <= 1.0 and 0.0 <= s <= 1.0:
-            return 0.0
-    return float(
-        min(
-            point_segment_distance([p], a, b)[0],
-            point_segment_distance([q], a, b)[0],
-            point_segment_distance([a], p, q)[0],
-            point_segment_distance([b], p, q)[0],
-        )
-    )
 
 
 @dataclass(frozen=True)
@@ -137,10 +113,15 @@ class Obstacle:
         return self.distance(points) - self.safety_radius
 
     def segment_distance(self, p, q) -> float:
-        """Return the least distance from the segment ``p``-``q`` to the core."""
+        """Return the least distance from the segment ``p``-``q`` to the core (exact)."""
         if len(self.core) == 1:
             return float(point_segment_distance([self.core[0]], p, q)[0])
-        return min(segment_segment_distance(p, q, a, b) for a, b in zip(self.core, self.core[1:]))
+        return float(shapely.distance(self.shape, LineString([p, q])))
+
+    @property
+    def shape(self):
+        """The core as a shapely geometry (a Point or a LineString)."""
+        return Point(self.core[0]) if len(self.core) == 1 else LineString(self.core)
 
 
 @dataclass(frozen=True)
@@ -177,11 +158,58 @@ class Rect:
 
 
 @dataclass(frozen=True)
+class Polygon:
+    """A closed polygon (boundary inclusive), possibly with holes or in several parts."""
+
+    geometry: object  # a shapely Polygon or MultiPolygon
+
+    @classmethod
+    def from_points(cls, points) -> Polygon:
+        return cls(ShapelyPolygon(points))
+
+    def contains(self, points) -> np.ndarray:
+        pts = _as_points(points)
+        return shapely.intersects_xy(self.geometry, pts[:, 0], pts[:, 1])
+
+    def interior_point(self) -> tuple[float, float]:
+        p = self.geometry.point_on_surface()
+        return (p.x, p.y)
+
+    def outlines(self) -> list[np.ndarray]:
+        """The exterior rings, as (n, 2) arrays (for plots)."""
+        parts = getattr(self.geometry, "geoms", [self.geometry])
+        return [np.asarray(part.exterior.coords) for part in parts]
+
+
+def corridor(line, start: float, stop: float, standoff: float, width: float, side: str):
+    """Return the one-sided offset band of a polyline's stretch as a shapely geometry.
+
+    The band holds the points at distance ``standoff`` +- ``width``/2 from the stretch
+    between the lengths ``start`` < ``stop`` (metres along the line), on the ``side`` seen
+    walking from the line's first point to its last.
+
+    >>> band = corridor([(0, 0), (10, 0)], 0.0, 10.0, 3.0, 1.0, "right")
+    >>> [round(v, 6) for v in band.bounds], round(band.area, 6)
+    ([0.0, -3.5, 10.0, -2.5], 10.0)
+    """
+    stretch = substring(LineString(line), start, stop)
+    sign = 1.0 if side == "left" else -1.0
+    outer = stretch.buffer(sign * (standoff + width / 2), single_sided=True, cap_style="flat")
+    inner = stretch.buffer(sign * (standoff - width / 2), single_sided=True, cap_style="flat")
+    return outer.difference(inner) if standoff > width / 2 else outer
+
+
+def line_length(points) -> float:
+    """Return the length of a polyline."""
+    return float(LineString(points).length)
+
+
+@dataclass(frozen=True)
 class Region:
     """A named region; its name is an AP true at the points of its shape."""
 
     name: str
-    shape: Disc | Rect
+    shape: Disc | Rect | Polygon
 
     def contains(self, points) -> np.ndarray:
         return self.shape.contains(points)

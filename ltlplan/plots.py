@@ -5,7 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ltlplan.geometry import Disc, Rect
+import numpy as np
+
+from ltlplan.geometry import Disc, Polygon, Rect
 from ltlplan.workspace import Workspace
 
 
@@ -31,8 +33,15 @@ def draw_site(ax, ws: Workspace) -> None:
             ax.annotate(ob.name, ob.center, ha="center", va="center", fontsize=7,
                         color="white")
         else:
+            from matplotlib.patches import Polygon as PolygonPatch
+
+            band = ob.shape.buffer(ob.safety_radius)
+            ax.add_patch(PolygonPatch(np.asarray(band.exterior.coords), fill=False, ls="--",
+                                      color="tab:orange", lw=1.0))
             xs, ys = zip(*ob.core)
-            ax.plot(xs, ys, color="tab:red", lw=2)
+            ax.plot(xs, ys, color="tab:orange", lw=2.5)
+            ax.annotate(ob.name, ob.core[0], fontsize=7, color="tab:orange",
+                        xytext=(4, 4), textcoords="offset points")
     for region in ws.regions:
         shape = region.shape
         if isinstance(shape, Disc):
@@ -40,9 +49,18 @@ def draw_site(ax, ws: Workspace) -> None:
         elif isinstance(shape, Rect):
             patch = Rectangle(shape.min, shape.max[0] - shape.min[0],
                               shape.max[1] - shape.min[1], color="tab:green", alpha=0.3)
+        elif isinstance(shape, Polygon):
+            from matplotlib.patches import Polygon as PolygonPatch
+
+            for ring in shape.outlines():
+                ax.add_patch(PolygonPatch(ring, color="tab:green", alpha=0.2))
+            if region.name.endswith(("_start", "_end")):
+                continue
+            patch = None
         else:
             continue
-        ax.add_patch(patch)
+        if patch is not None:
+            ax.add_patch(patch)
         ax.annotate(region.name, region.interior_point(), ha="center", va="center",
                     fontsize=8, color="darkgreen")
     ax.set_xlim(xmin, xmax)

@@ -16,7 +16,7 @@ from typing import Any
 import yaml
 
 from ltlplan.exceptions import InputError
-from ltlplan.geometry import OBS, Disc, Obstacle, Rect, Region
+from ltlplan.geometry import OBS, Disc, Obstacle, Polygon, Rect, Region, corridor, line_length
 
 NAME_RE = re.compile(r"[a-z_][a-z0-9_]*\Z")
 
@@ -59,6 +59,15 @@ class Controller:
 
 
 @dataclass(frozen=True)
+class Origin:
+    """The geodetic origin of the local frame (x east, y north): degrees, metres AMSL."""
+
+    lat: float
+    lon: float
+    alt: float
+
+
+@dataclass(frozen=True)
 class Workspace:
     """A site: bounds, grid, start pose, obstacles, regions and an optional default spec."""
 
@@ -74,6 +83,8 @@ class Workspace:
     vehicle: Vehicle = field(default_factory=Vehicle)
     noise: Noise = field(default_factory=Noise)
     controller: Controller = field(default_factory=Controller)
+    origin: Origin | None = None
+    altitude: float | None = None
 
     @property
     def aps(self) -> list[str]:
@@ -214,12 +225,12 @@ def _read_obstacles(r: _Reader, value, out: dict) -> None:
             radius=radius,
             safety_radius=safety,
         ))
-    out["obstacles"] = tuple(obstacles)
+    out["obstacles"] = tuple(obstacles) + out.get("obstacles", ())
 
 
 def _read_regions(r: _Reader, value, out: dict) -> None:
     regions = []
-    shapes = ["disc", "rect"]
+    shapes = ["disc", "rect", "polygon"]
     for k, item in enumerate(r.items(value, "regions")):
         where = f"regions[{k}]"
         reg = r.mapping(item, where, ["name", *shapes], required=["name"])
@@ -232,6 +243,8 @@ def _read_regions(r: _Reader, value, out: dict) -> None:
                           required=["center", "radius"])
             shape = Disc(r.point(d["center"], f"{where}.disc.center"),
                          r.number(d["radius"], f"{where}.disc.radius", minimum=0, strict=True))
+        elif kind == "polygon":
+            shape = _polygon(r, reg["polygon"], f"{where}.polygon")
         else:
             d = r.mapping(reg["rect"], f"{where}.rect", ["min", "max"], required=["min", "max"])
             lo = r.point(d["min"], f"{where}.rect.min")
@@ -240,7 +253,88 @@ def _read_regions(r: _Reader, value, out: dict) -> None:
                 raise r.fail(f"{where}.rect", "min must be below max in both coordinates")
             shape = Rect(lo, hi)
         regions.append(Region(r.name(reg["name"], f"{where}.name"), shape))
-    out["regions"] = tuple(regions)
+    out["regions"] = out.get("regions", ()) + tuple(regions)
+
+
+def _polygon(r: _Reader, value, where: str) -> Polygon:
+    pts = [r.point(v, f"{where}[{i}]") for i, v in enumerate(r.items(value, where))]
+    if len(pts) < 3:
+        raise r.fail(where, "a polygon needs at least 3 points [x, y]")
+    shape = Polygon.from_points(pts)
+    if not shape.geometry.is_valid or shape.geometry.area <= 0:
+        raise r.fail(where, "the polygon crosses itself or has no area; list its corners in order")
+    return shape
+
+
+def _read_lines(r: _Reader, value, out: dict) -> None:
+    lines = []
+    for k, item in enumerate(r.items(value, "lines")):
+        where = f"lines[{k}]"
+        d = r.mapping(item, where, ["name", "points", "clearance"],
+                      required=["name", "points", "clearance"])
+        pts = [r.point(v, f"{where}.points[{i}]")
+               for i, v in enumerate(r.items(d["points"], f"{where}.points"))]
+        if len(pts) < 2 or line_length(pts) <= 0:
+            raise r.fail(f"{where}.points", "a line needs at least 2 distinct points [x, y]")
+        clearance = r.number(d["clearance"], f"{where}.clearance", minimum=0, strict=True)
+        # a live conductor's minimum approach distance is never relaxed
+        lines.append(Obstacle(r.name(d["name"], f"{where}.name"), tuple(pts), clearance,
+                              clearance, relaxable=False))
+    out["obstacles"] = out.get("obstacles", ()) + tuple(lines)
+
+
+def _read_inspections(r: _Reader, value, out: dict) -> None:
+    out["_inspections"] = r.items(value, "inspections")
+
+
+def _inspection_regions(r: _Reader, items: list, obstacles) -> tuple[Region, ...]:
+    lines = {o.name: o for o in obstacles if len(o.core) > 1}
+    regions = []
+    keys = ["name", "line", "from", "to", "standoff", "side", "width"]
+    for k, item in enumerate(items):
+        where = f"inspections[{k}]"
+        d = r.mapping(item, where, keys, required=["name", "line", "standoff", "width"])
+        name = r.name(d["name"], f"{where}.name")
+        if d["line"] not in lines:
+            known = ", ".join(lines) or "none defined"
+            raise r.fail(f"{where}.line", f"no line named {d['line']!r} (lines: {known})")
+        line = lines[d["line"]]
+        lo = r.number(d.get("from", 0.0), f"{where}.from", minimum=0)
+        hi = r.number(d.get("to", 1.0), f"{where}.to", minimum=0)
+        if not lo < hi <= 1:
+            raise r.fail(f"{where}", f"need 0 <= from < to <= 1, got from {lo}, to {hi}")
+        standoff = r.number(d["standoff"], f"{where}.standoff", minimum=0, strict=True)
+        width = r.number(d["width"], f"{where}.width", minimum=0, strict=True)
+        side = d.get("side", "right")
+        if side not in ("left", "right"):
+            raise r.fail(f"{where}.side", f"must be 'left' or 'right', got {side!r}")
+        length = line_length(line.core)
+        start, stop = lo * length, hi * length
+        if stop - start < width:
+            raise r.fail(where, f"the stretch is {stop - start:.3g} m, shorter than width {width}")
+        shapes = {
+            name: corridor(line.core, start, stop, standoff, width, side),
+            f"{name}_start": corridor(line.core, start, start + width, standoff, width, side),
+            f"{name}_end": corridor(line.core, stop - width, stop, standoff, width, side),
+        }
+        for ap, geom in shapes.items():
+            if not NAME_RE.match(ap):
+                raise r.fail(f"{where}.name", f"'{ap}' is not a valid name; shorten {name!r}")
+            regions.append(Region(ap, Polygon(geom)))
+    return tuple(regions)
+
+
+def _read_origin(r: _Reader, value, out: dict) -> None:
+    o = r.mapping(value, "origin", ["lat", "lon", "alt"], required=["lat", "lon"])
+    lat = r.number(o["lat"], "origin.lat")
+    lon = r.number(o["lon"], "origin.lon")
+    if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+        raise r.fail("origin", f"lat must be in [-90, 90] and lon in [-180, 180], got {lat}, {lon}")
+    out["origin"] = Origin(lat, lon, r.number(o.get("alt", 0.0), "origin.alt"))
+
+
+def _read_altitude(r: _Reader, value, out: dict) -> None:
+    out["altitude"] = r.number(value, "altitude", minimum=0, strict=True)
 
 
 def _read_spec(r: _Reader, value, out: dict) -> None:
@@ -266,6 +360,10 @@ _READERS = {
     "start": _read_start,
     "obstacles": _read_obstacles,
     "regions": _read_regions,
+    "lines": _read_lines,
+    "inspections": _read_inspections,
+    "origin": _read_origin,
+    "altitude": _read_altitude,
     "spec": _read_spec,
     "vehicle": _block(Vehicle, "vehicle"),
     "noise": _block(Noise, "noise"),
@@ -315,8 +413,13 @@ def workspace_from_dict(data: Any, path: str = "<workspace>") -> Workspace:
     r = _Reader(path)
     r.mapping(data, "", list(_READERS), required=_REQUIRED)
     out: dict[str, Any] = {}
-    for key, value in data.items():
-        _READERS[key](r, value, out)
+    for key in _READERS:  # a fixed order: lines before inspections, obstacles before regions
+        if key in data:
+            _READERS[key](r, data[key], out)
+    inspections = out.pop("_inspections", [])
+    if inspections:
+        out["regions"] = out.get("regions", ()) + _inspection_regions(
+            r, inspections, out.get("obstacles", ()))
     ws = Workspace(path=path, **out)
     _validate(r, ws)
     return ws
