@@ -413,9 +413,9 @@ def workspace_from_dict(data: Any, path: str = "<workspace>") -> Workspace:
     r = _Reader(path)
     r.mapping(data, "", list(_READERS), required=_REQUIRED)
     out: dict[str, Any] = {}
-    for key in _READERS:  # a fixed order: lines before inspections, obstacles before regions
+    for key, reader in _READERS.items():  # fixed order: lines before inspections
         if key in data:
-            _READERS[key](r, data[key], out)
+            reader(r, data[key], out)
     inspections = out.pop("_inspections", [])
     if inspections:
         out["regions"] = out.get("regions", ()) + _inspection_regions(

@@ -53,6 +53,10 @@ _DEGENERATE = 1e-10
 # brings them to ~1e-8, while 1e-12 makes Clarabel stall.
 _CLARABEL_GAP = 1e-11
 
+# Rows within this (relative) distance of Clarabel's solution count as active
+# when polishing it; Clarabel's x is good to a few 1e-6.
+_POLISH_ACTIVE = 1e-5
+
 # Candidates of the max-min LP may fall outside the box by rounding only.
 _BOX_SLACK = 1e-9
 
@@ -107,7 +111,9 @@ def solve_qp_batch(
         ``a.x - b <= tol * (1 + |b| + max|x|)`` after scaling the row to unit
         length (in weight-scaled coordinates); the cvxpy backend hands ``tol``
         to Clarabel as its feasibility tolerance (its duality-gap tolerance
-        is fixed at 1e-11, which the reference accuracy needs).
+        is fixed at 1e-11) and then polishes Clarabel's answer by projecting
+        onto the rows it finds active, keeping the polish only when the KKT
+        conditions certify it.
 
     Returns
     -------
@@ -410,11 +416,11 @@ def _solve_cvxpy(
         if np.any(bi == -np.inf):
             continue
         target.value = s * x0[i]
+        # Parameters must be finite; a zero row with b = 0 is the same as no row.
+        off = bi == np.inf
+        Ai, bi = np.where(off[:, None], 0.0, A[i]), np.where(off, 0.0, bi)
         if m:
-            # Parameters must be finite; a zero row with b = 0 is the same as no row.
-            off = bi == np.inf
-            A_par.value = np.where(off[:, None], 0.0, A[i])
-            b_par.value = np.where(off, 0.0, bi)
+            A_par.value, b_par.value = Ai, bi
         try:
             prob.solve(solver=cp.CLARABEL, **tight)
         except cp.error.SolverError:
@@ -425,11 +431,44 @@ def _solve_cvxpy(
             except cp.error.SolverError as exc:
                 raise RuntimeError(f"Clarabel failed on QP {i}") from exc
         if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            out[i] = x.value
+            out[i] = _polish(x.value, x0[i], Ai, bi, s, tol)
             feasible[i] = True
         elif prob.status not in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
             raise RuntimeError(f"Clarabel returned status {prob.status!r} for QP {i}")
     return QPBatchResult(x=out, feasible=feasible)
+
+
+def _polish(
+    x: np.ndarray, x0: np.ndarray, A: np.ndarray, b: np.ndarray, s: np.ndarray, tol: float
+) -> np.ndarray:
+    """Clarabel's x refined onto its active face, kept only if KKT certifies it.
+
+    An interior-point solution converges like the square root of the gap where
+    complementarity is not strict (weakly active, duplicate or opposite rows),
+    leaving errors ~1e-6 even at 1e-12 gaps.  The optimum is the projection
+    of x0 onto the affine hull of its active rows, so projecting onto the rows
+    Clarabel finds (nearly) active recovers it to rounding -- provided the
+    result is primal feasible and has non-negative multipliers, which makes
+    it optimal whatever the identification got wrong.
+    """
+    from scipy.optimize import nnls  # scipy comes with cvxpy; keep start-up lean
+
+    y, y0, Ay = x * s, x0 * s, A / s
+    scale = 1.0 + np.abs(b).max(initial=0.0) + np.abs(y).max() * np.abs(Ay).sum(1).max(initial=0)
+    near = Ay @ y - b >= -_POLISH_ACTIVE * scale
+    if not near.any():
+        return x
+    As = Ay[near]
+    step = np.linalg.lstsq(As, As @ y0 - b[near], rcond=None)[0]
+    z = y0 - step
+    lam_residual = nnls(As.T, step)[1]
+    certified = (
+        np.all(Ay @ z - b <= max(tol, 1e-12) * scale)
+        and np.all(np.abs(As @ z - b[near]) <= 1e-9 * scale)
+        and lam_residual <= 1e-9 * (1.0 + np.abs(step).max())
+        and np.abs(z - y).max() <= 1e-4 * scale
+    )
+    return z / s if certified else x
 
 
 _SOLVERS: dict[str, Callable[..., QPBatchResult]] = {"fast": _solve_fast, "cvxpy": _solve_cvxpy}

@@ -252,7 +252,7 @@ def mission_items(
     first_suffix_seq = None
     for k, (w, (lat, lon)) in enumerate(zip(waypoints, coords)):
         if w.phase == "suffix" and first_suffix_seq is None:
-            first_suffix_seq = len(items) + 1
+            first_suffix_seq = len(items)
         items.append(MissionItem(CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT, _NO_YAW,
                                  lat, lon, alt, role="waypoint", waypoint=k))
     if _recurrent(suffix) and spec.laps > 1:
