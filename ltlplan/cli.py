@@ -135,9 +135,11 @@ def check(workspace, spec_file, formula, as_json):
               help="Write the waypoints to this file.")
 @click.option("--format", "fmt", type=click.Choice(["csv", "json"]),
               help="Format of -o (default: from the file's suffix).")
+@click.option("--dot", "dot_file", type=click.Path(dir_okay=False),
+              help="Write the product's reachable accepting part as Graphviz DOT (small grids).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @_guarded
-def plan(workspace, spec_file, formula, alpha, output, fmt, as_json):
+def plan(workspace, spec_file, formula, alpha, output, fmt, dot_file, as_json):
     """The optimal plan: prefix and repeated suffix, as waypoints. Exit codes as check."""
     from ltlplan.export.waypoints import format_for, write_waypoints
     from ltlplan.main import plan as run_plan
@@ -145,6 +147,11 @@ def plan(workspace, spec_file, formula, alpha, output, fmt, as_json):
     out_format = format_for(output, fmt) if output else None
     result = run_plan(workspace, formula=formula, spec_file=spec_file, alpha=alpha)
     _warn(result.warnings)
+    if dot_file:
+        from ltlplan.export.dot import product_dot
+        from ltlplan.export.files import write_atomic
+
+        write_atomic(dot_file, product_dot(result.product_graph, result.lasso))
     if output and result.lasso is not None:
         write_waypoints(output, result.waypoints, out_format)
     elif output:

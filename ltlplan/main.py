@@ -62,6 +62,7 @@ class PlanResult:
     timings: dict
     aps: tuple[str, ...] = ()
     lasso: Lasso | None = field(default=None, repr=False, compare=False)
+    product_graph: Product | None = field(default=None, repr=False, compare=False)
 
     @property
     def feasible(self) -> bool:
@@ -289,6 +290,7 @@ def plan(
                  "total": time.perf_counter() - t0},
         aps=tuple(ws.aps),
         lasso=lasso,
+        product_graph=product,
     )
 
 

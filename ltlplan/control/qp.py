@@ -127,6 +127,18 @@ def solve_qp_batch(
         For an unknown backend, inconsistent shapes, non-positive weights,
         non-finite ``x0`` or ``A``, NaN in ``b``, or n > 3 with ``"fast"``.
 
+    Notes
+    -----
+    The fast backend is exact: the optimum is the weighted projection of x0
+    onto the affine hull of some linearly independent set of at most n rows,
+    so it tries every such set (``C(m, 0) + ... + C(m, n)`` of them, e.g. 299
+    for m = 12, n = 3), keeps the projections with non-negative multipliers
+    that satisfy all rows, and returns the closest.  Sets whose rows are
+    parallel to within a sine of 1e-10 are skipped (their face would lie
+    ~1e10 away, lost in rounding), so a QP whose optimum is such a far vertex
+    would be answered wrongly or reported infeasible.  Large batches are
+    processed in chunks of bounded memory.
+
     Examples
     --------
     Project the point (2, 2) onto the half-plane x + y <= 2; the second
@@ -206,7 +218,10 @@ def _active_sets(m: int, n: int) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     for k in range(min(m, n) + 1):
         subsets = _tuples(m, k)
         parents = np.array(
-            [[previous[s[:i] + s[i + 1 :]] for i in range(k)] for s in map(tuple, subsets)],
+            [
+                [previous[s[:i] + s[i + 1 :]] for i in range(k)]
+                for s in map(tuple, subsets.tolist())
+            ],
             dtype=np.intp,
         ).reshape(len(subsets), k)
         parents.flags.writeable = False  # shared through the cache
@@ -456,16 +471,18 @@ def _polish(
     y, y0, Ay = x * s, x0 * s, A / s
     scale = 1.0 + np.abs(b).max(initial=0.0) + np.abs(y).max() * np.abs(Ay).sum(1).max(initial=0)
     near = Ay @ y - b >= -_POLISH_ACTIVE * scale
-    if not near.any():
-        return x
-    As = Ay[near]
-    step = np.linalg.lstsq(As, As @ y0 - b[near], rcond=None)[0]
+    if near.any():
+        As = Ay[near]
+        step = np.linalg.lstsq(As, As @ y0 - b[near], rcond=None)[0]
+        on_face = np.all(np.abs(As @ (y0 - step) - b[near]) <= 1e-9 * scale)
+        dual_ok = nnls(As.T, step)[1] <= 1e-9 * (1.0 + np.abs(step).max())
+    else:
+        step, on_face, dual_ok = np.zeros_like(y0), True, True
     z = y0 - step
-    lam_residual = nnls(As.T, step)[1]
     certified = (
-        np.all(Ay @ z - b <= max(tol, 1e-12) * scale)
-        and np.all(np.abs(As @ z - b[near]) <= 1e-9 * scale)
-        and lam_residual <= 1e-9 * (1.0 + np.abs(step).max())
+        on_face
+        and dual_ok
+        and np.all(Ay @ z - b <= max(tol, 1e-12) * scale)
         and np.abs(z - y).max() <= 1e-4 * scale
     )
     return z / s if certified else x

@@ -123,6 +123,8 @@ class MissionSpec:
             raise InputError(f"laps: must be a whole number from 1 to {MAX_LAPS}, got {laps!r}")
         if self.end not in ENDINGS:
             raise InputError(f"end: must be one of {', '.join(ENDINGS)}, got {self.end!r}")
+        if len(self.home_xy) != 2:
+            raise ValueError(f"home_xy must be (x, y), got {self.home_xy!r}")
         hx, hy = (float(v) for v in self.home_xy)
         if not (math.isfinite(hx) and math.isfinite(hy)):
             raise ValueError(f"home_xy must be finite, got {self.home_xy!r}")
@@ -132,11 +134,12 @@ class MissionSpec:
             raise TypeError(f"origin must be an Origin or None, got {type(self.origin).__name__}")
 
 
-def _origin_of(spec: MissionSpec | None, fmt: str, source: str = "") -> Origin:
+def _origin_of(spec: MissionSpec | None, fmt: str | None, source: str = "") -> Origin:
     if spec is None or spec.origin is None:
         where = f"{source}: " if source else ""
+        what = f"the '{fmt}' format needs" if fmt else "mission files need"
         raise InputError(
-            f"{where}origin: the '{fmt}' format needs `origin: {{lat, lon, alt}}` in the workspace"
+            f"{where}origin: {what} `origin: {{lat, lon, alt}}` in the workspace"
         )
     return spec.origin
 
@@ -236,7 +239,7 @@ def mission_items(
     >>> items[-1].role, warnings[0].split(":")[0]
     ('loiter', 'end')
     """
-    origin = _origin_of(spec, "mission")
+    origin = _origin_of(spec, None)
     _, suffix = _split(waypoints)
     end, warnings = _check_ending(waypoints, spec, formula, aps, labels_along, home_labels)
 
@@ -459,8 +462,8 @@ def trajectory_geojson_text(xy_array, spec: MissionSpec) -> str:
 
     origin = _origin_of(spec, "geojson")
     pts = np.asarray(xy_array, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] < 2:
-        raise ValueError(f"the trajectory must be an (n, 2) array, got shape {pts.shape}")
+    if pts.ndim != 2 or pts.shape[1] < 2 or len(pts) == 0:
+        raise ValueError(f"the trajectory must be an (n >= 1, 2) array, got shape {pts.shape}")
     pts = pts[:, :2]
     if not np.isfinite(pts).all():
         raise ValueError("the trajectory holds NaN or infinite coordinates")
@@ -476,7 +479,7 @@ def trajectory_geojson_text(xy_array, spec: MissionSpec) -> str:
     }
     return dumps({"type": "FeatureCollection",
                   "altitude_reference": "metres above mean sea level (origin alt + altitude)",
-                  "features": [feature]}) + "\n"
+                  "features": [feature]}, indent=None) + "\n"
 
 
 _XML_INVALID = re.compile("[^\u0009\u000a\u000d\u0020-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
@@ -511,7 +514,7 @@ def kml_text(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy=None) -> 
     flight = ground + spec.altitude
 
     def sub(parent, tag: str, text: str | None = None):
-        el = ET.SubElement(parent, f"{{{KML_NS}}}{tag}")
+        el = ET.SubElement(parent, tag)
         if text is not None:
             el.text = _xml_text(text)
         return el
@@ -530,7 +533,7 @@ def kml_text(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy=None) -> 
         sub(geom, "altitudeMode", "absolute")
         sub(geom, "coordinates", _kml_coords(points))
 
-    root = ET.Element(f"{{{KML_NS}}}kml")
+    root = ET.Element("kml", {"xmlns": KML_NS})  # plain tags in the default namespace
     doc = sub(root, "Document")
     sub(doc, "name", "ltlplan mission")
     sub(doc, "description",
@@ -548,7 +551,6 @@ def kml_text(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy=None) -> 
     if path:
         placemark(doc, "path", "the planned path at the flight altitude", {"role": "path"},
                   "LineString", [(lat, lon, flight) for lat, lon in path])
-    ET.register_namespace("", KML_NS)
     ET.indent(root)
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             + ET.tostring(root, encoding="unicode") + "\n")
