@@ -133,19 +133,29 @@ def check(workspace, spec_file, formula, as_json):
               help="Weight of the suffix cost: cost = prefix + alpha * suffix.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False),
               help="Write the waypoints to this file.")
-@click.option("--format", "fmt", type=click.Choice(["csv", "json"]),
-              help="Format of -o (default: from the file's suffix).")
+@click.option("--format", "fmt",
+              type=click.Choice(["csv", "json", "qgc", "wpl", "geojson", "kml"]),
+              help="Format of -o (default: from the suffix: .csv .json .plan .waypoints "
+                   ".geojson .kml).")
+@click.option("--laps", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Mission files: times the recurrent suffix is flown (DO_JUMP).")
+@click.option("--end", type=click.Choice(["rtl", "land", "loiter"]), default="rtl",
+              show_default=True, help="Mission files: how the mission ends.")
 @click.option("--dot", "dot_file", type=click.Path(dir_okay=False),
               help="Write the product's reachable accepting part as Graphviz DOT (small grids).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @_guarded
-def plan(workspace, spec_file, formula, alpha, output, fmt, dot_file, as_json):
+def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file, as_json):
     """The optimal plan: prefix and repeated suffix, as waypoints. Exit codes as check."""
-    from ltlplan.export.waypoints import format_for, write_waypoints
+    from ltlplan.main import check_plan_file, plan_format, write_plan
     from ltlplan.main import plan as run_plan
+    from ltlplan.workspace import load_workspace
 
-    out_format = format_for(output, fmt) if output else None
-    result = run_plan(workspace, formula=formula, spec_file=spec_file, alpha=alpha)
+    ws = load_workspace(workspace)
+    out_format = plan_format(output, fmt) if output else None
+    if out_format:
+        check_plan_file(ws, out_format)
+    result = run_plan(ws, formula=formula, spec_file=spec_file, alpha=alpha)
     _warn(result.warnings)
     if dot_file:
         from ltlplan.export.dot import product_dot
@@ -153,7 +163,7 @@ def plan(workspace, spec_file, formula, alpha, output, fmt, dot_file, as_json):
 
         write_atomic(dot_file, product_dot(result.product_graph, result.lasso))
     if output and result.lasso is not None:
-        write_waypoints(output, result.waypoints, out_format)
+        _warn(write_plan(result, output, out_format, laps=laps, end=end))
     elif output:
         _stderr(f"note: no plan, so {output} was not written")
     if as_json:

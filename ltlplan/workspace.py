@@ -58,13 +58,66 @@ class Controller:
     hold_time: float = 1.0
 
 
+def _finite(value, key: str) -> float:
+    if isinstance(value, bool):
+        raise InputError(f"origin: {key} must be a number, got {value!r}")
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"origin: {key} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise InputError(f"origin: {key} must be a finite number, got {value!r}")
+    return number
+
+
 @dataclass(frozen=True)
 class Origin:
-    """The geodetic origin of the local frame (x east, y north): degrees, metres AMSL."""
+    """The geodetic origin of the local frame: degrees (WGS84) and metres above mean sea level.
+
+    ``alt`` is the ground height at the origin (AMSL); the home position and every flight
+    altitude are measured from it. Values out of range are an :class:`InputError`.
+
+    >>> Origin(47.397742, 8.545594, 488.0)
+    Origin(lat=47.397742, lon=8.545594, alt=488.0)
+    """
 
     lat: float
     lon: float
-    alt: float
+    alt: float = 0.0
+
+    def __post_init__(self) -> None:
+        lat = _finite(self.lat, "lat")
+        lon = _finite(self.lon, "lon")
+        alt = _finite(self.alt, "alt")
+        if not -90.0 < lat < 90.0:
+            raise InputError(f"origin: lat must lie strictly between -90 and 90, got {lat}")
+        if not -180.0 <= lon <= 180.0:
+            raise InputError(f"origin: lon must lie within [-180, 180], got {lon}")
+        object.__setattr__(self, "lat", lat)
+        object.__setattr__(self, "lon", lon)
+        object.__setattr__(self, "alt", alt)
+
+    @classmethod
+    def from_dict(cls, data, source: str = "origin") -> Origin:
+        """Return the origin of a workspace's ``origin: {lat, lon, alt}`` mapping.
+
+        ``alt`` defaults to 0 (sea level); an unknown or missing key is an :class:`InputError`
+        naming ``source``.
+
+        >>> Origin.from_dict({"lat": 47.4, "lon": 8.5, "alt": 488})
+        Origin(lat=47.4, lon=8.5, alt=488.0)
+        """
+        if not isinstance(data, dict):
+            raise InputError(f"{source}: must be a mapping {{lat, lon, alt}}, got {data!r}")
+        unknown = sorted(set(data) - {"lat", "lon", "alt"})
+        if unknown:
+            raise InputError(f"{source}: unknown key(s) {', '.join(map(str, unknown))}; "
+                             "expected lat, lon, alt")
+        missing = [k for k in ("lat", "lon") if k not in data]
+        if missing:
+            raise InputError(f"{source}: missing {' and '.join(missing)}; "
+                             "write `origin: {lat: ..., lon: ..., alt: ...}`")
+        return cls(data["lat"], data["lon"], data.get("alt", 0.0))
 
 
 @dataclass(frozen=True)
@@ -325,12 +378,10 @@ def _inspection_regions(r: _Reader, items: list, obstacles) -> tuple[Region, ...
 
 
 def _read_origin(r: _Reader, value, out: dict) -> None:
-    o = r.mapping(value, "origin", ["lat", "lon", "alt"], required=["lat", "lon"])
-    lat = r.number(o["lat"], "origin.lat")
-    lon = r.number(o["lon"], "origin.lon")
-    if not (-90 <= lat <= 90 and -180 <= lon <= 180):
-        raise r.fail("origin", f"lat must be in [-90, 90] and lon in [-180, 180], got {lat}, {lon}")
-    out["origin"] = Origin(lat, lon, r.number(o.get("alt", 0.0), "origin.alt"))
+    try:
+        out["origin"] = Origin.from_dict(value)
+    except InputError as err:
+        raise InputError(f"{r.path}: {err}") from None
 
 
 def _read_altitude(r: _Reader, value, out: dict) -> None:

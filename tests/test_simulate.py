@@ -6,6 +6,7 @@ import csv
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -181,6 +182,6 @@ def test_cli_simulate_exit_codes(tmp_path):
     assert runner.invoke(main, ["simulate", "workspaces/narrow_gap.yaml", *base]).exit_code == 3
     # a flight that runs out of time on a feasible site is a failed flight: exit 5
     short = tmp_path / "short.yaml"
-    short.write_text(open(PAPER).read() + "controller: {t_max: 3}\n")
+    short.write_text(Path(PAPER).read_text() + "controller: {t_max: 3}\n")
     assert runner.invoke(main, ["simulate", str(short), *base]).exit_code == 5
     assert runner.invoke(main, ["simulate", PAPER, "--runs", "0", *base]).exit_code == 2

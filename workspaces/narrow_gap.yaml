@@ -2,6 +2,8 @@
 # but narrower than their safety margins: reachable only by entering a margin.
 # Expected: possibly_feasible (exit code 3).
 name: narrow-gap
+origin: {lat: 46.9480, lon: 7.4474, alt: 540.0}
+altitude: 25.0
 bounds: {x: [0, 12], y: [0, 10]}
 grid: {resolution: 0.25, connectivity: 8}
 start: {x: 1.0, y: 5.0, theta: 0.0}

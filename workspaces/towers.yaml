@@ -2,6 +2,8 @@
 # The drone inspects two points along the line in order, then returns to base.
 # Expected: feasible.
 name: towers
+origin: {lat: 46.9480, lon: 7.4474, alt: 540.0}
+altitude: 25.0
 bounds: {x: [0, 30], y: [0, 20]}
 grid: {resolution: 0.5, connectivity: 8}
 start: {x: 2.0, y: 2.0, theta: 0.0}

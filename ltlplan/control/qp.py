@@ -48,6 +48,9 @@ _CHUNK_ELEMS = 1 << 18
 # optimum.
 _DEGENERATE = 1e-10
 
+# Relative size of the rounding error in a residual (a few hundred ulps).
+_ROUNDING = 64 * np.finfo(float).eps
+
 # Clarabel's duality-gap tolerance for the reference backend.  Its default
 # (1e-8) and even 1e-9 leave errors up to ~1e-6 in x on random QPs; 1e-11
 # brings them to ~1e-8, while 1e-12 makes Clarabel stall.
@@ -280,8 +283,8 @@ def _fast_chunk(
 ) -> tuple[np.ndarray, np.ndarray]:
     C, n = y0.shape
     m = bT.shape[0]
-    best = np.full(C, np.inf)
-    best_y = np.full((C, n), np.nan)
+    best, loose = np.full(C, np.inf), np.full(C, np.inf)
+    best_y, loose_y = np.full((C, n), np.nan), np.full((C, n), np.nan)
     # An infinite |b| must not loosen the tolerance into accepting everything.
     b_scale = np.where(np.isfinite(bT), np.abs(bT), 0.0)
     A_flat = AT.reshape(n, m * C)
@@ -301,31 +304,52 @@ def _fast_chunk(
             a = [[A_flat[j].take(f) for j in range(n)] for f in flat]
             r = [b_flat.take(f) for f in flat]
             y0s = [y0[:, j].take(ci) for j in range(n)]
-            Y, lam, independent = _face_projections(y0s, a, r)
+            Y, lam, volume = _face_projections(y0s, a, r)
             obj = sum((Y[j] - y0s[j]) ** 2 for j in range(n))
-            obj = np.where(independent & np.isfinite(obj), obj, np.inf)
+            obj = np.where((volume > 0) & np.isfinite(obj), obj, np.inf)
             bound[ci, si] = obj
             # The optimum projects onto a face with multipliers >= 0; others can't win.
             size = 1.0 + reduce(np.maximum, [np.abs(v) for v in Y + y0s])
             keep = obj < best.take(ci)
             for li in lam:
                 keep &= li >= -tol * size
-            ci, obj = ci[keep], obj[keep]
+            ci, obj, volume = ci[keep], obj[keep], volume[keep]
             Y = [Yj[keep] for Yj in Y]
             size = 1.0 + reduce(np.maximum, [np.abs(Yj) for Yj in Y])
+            # What rounding alone can put into a residual: evaluating it, plus
+            # the forward error of y, which grows like 1/volume^2 as rows get parallel.
+            r_size = reduce(np.maximum, [np.abs(ri[keep]) for ri in r], size)
+            rounding = _ROUNDING * (size + r_size) / np.maximum(volume, _DEGENERATE) ** 2
+            exact = np.ones(ci.shape, dtype=bool)
             for i in range(m):
                 resid = sum(AT[j, i].take(ci) * Y[j] for j in range(n)) - bT[i].take(ci)
-                ok = resid <= tol * (size + b_scale[i].take(ci))
-                ci, obj, size = ci[ok], obj[ok], size[ok]
+                row_size = b_scale[i].take(ci)
+                ok = resid <= tol * (size + row_size)
+                exact = exact[ok] & (resid[ok] <= rounding[ok] + _ROUNDING * row_size[ok])
+                ci, obj, size, rounding = ci[ok], obj[ok], size[ok], rounding[ok]
                 Y = [Yj[ok] for Yj in Y]
-            # Per item, the closest feasible candidate of this size, if it beats the best.
-            order = np.lexsort((obj, ci))
-            first = order[np.r_[True, ci[order][1:] != ci[order][:-1]]] if ci.size else order
-            win = first[obj[first] < best[ci[first]]]
-            best[ci[win]] = obj[win]
-            for j in range(n):
-                best_y[ci[win], j] = Y[j][win]
-    return best_y, np.isfinite(best)
+            # A candidate feasible only within tol can undercut the optimum by
+            # about tol * distance and, next to nearly parallel rows, sit far
+            # from it; one feasible to rounding cannot undercut it.  So the
+            # closest such exact candidate wins, and the others are only a
+            # fallback for data that is feasible just within tol.
+            _keep_closest(best, best_y, ci[exact], obj[exact], [Yj[exact] for Yj in Y])
+            _keep_closest(loose, loose_y, ci, obj, Y)
+    fallback = ~np.isfinite(best) & np.isfinite(loose)
+    best_y[fallback] = loose_y[fallback]
+    return best_y, np.isfinite(best) | fallback
+
+
+def _keep_closest(
+    best: np.ndarray, best_y: np.ndarray, ci: np.ndarray, obj: np.ndarray, Y: list[np.ndarray]
+) -> None:
+    """Update best/best_y in place with each item's closest candidate, where it is closer."""
+    order = np.lexsort((obj, ci))
+    first = order[np.r_[True, ci[order][1:] != ci[order][:-1]]] if ci.size else order
+    win = first[obj[first] < best[ci[first]]]
+    best[ci[win]] = obj[win]
+    for j, Yj in enumerate(Y):
+        best_y[ci[win], j] = Yj[win]
 
 
 def _cross(u: list[np.ndarray], v: list[np.ndarray]) -> list[np.ndarray]:
@@ -343,22 +367,24 @@ def _face_projections(
 
     ``y0[j]`` and ``a[i][j]`` hold coordinate j (of the point, of unit row i)
     for every face.  Returns the projections per coordinate, the KKT
-    multipliers per row (``y0 - y = sum_i lam_i a_i``), and a mask of the
-    faces whose rows are linearly independent with finite right-hand sides.
+    multipliers per row (``y0 - y = sum_i lam_i a_i``), and the volume the
+    rows span (|sin| of their angle, |det| of three; 1 for none or one row),
+    which is 0 where the face is unusable: rows linearly dependent to within
+    `_DEGENERATE`, or a right-hand side infinite.
     """
     n, k = len(y0), len(a)
     if k == 0:
-        return y0, [], np.ones(y0[0].shape, dtype=bool)
+        return y0, [], np.ones(y0[0].shape)
     if k == 1:
         # Also the vertex formula when n == 1, since a_1^2 == 1.
         lam = [_dot(a[0], y0) - r[0]]
         Y = [y0[j] - a[0][j] * lam[0] for j in range(n)]
-        independent = np.any([aj != 0 for aj in a[0]], axis=0)
+        volume = np.any([aj != 0 for aj in a[0]], axis=0).astype(float)
     elif k == 2 and n == 2:
         (a1x, a1y), (a2x, a2y) = a
         det = a1x * a2y - a1y * a2x
-        independent = np.abs(det) > _DEGENERATE
-        det = np.where(independent, det, 1.0)
+        volume = np.abs(det)
+        det = np.where(volume > _DEGENERATE, det, 1.0)
         Y = [(r[0] * a2y - r[1] * a1y) / det, (a1x * r[1] - a2x * r[0]) / det]
         vx, vy = y0[0] - Y[0], y0[1] - Y[1]
         lam = [(vx * a2y - vy * a2x) / det, (a1x * vy - a1y * vx) / det]
@@ -367,8 +393,8 @@ def _face_projections(
         # (better conditioned than inverting the Gram matrix), then project.
         d = _cross(a[0], a[1])
         dd = _dot(d, d)
-        independent = dd > _DEGENERATE**2
-        dd = np.where(independent, dd, 1.0)
+        volume = np.sqrt(dd)
+        dd = np.where(volume > _DEGENERATE, dd, 1.0)
         p = [(r[0] * u + r[1] * v) / dd for u, v in zip(_cross(a[1], d), _cross(d, a[0]))]
         t = _dot(d, [y0[j] - p[j] for j in range(3)]) / dd
         Y = [p[j] + d[j] * t for j in range(3)]
@@ -378,13 +404,13 @@ def _face_projections(
     else:
         normals = [_cross(a[1], a[2]), _cross(a[2], a[0]), _cross(a[0], a[1])]
         det = _dot(a[0], normals[0])
-        independent = np.abs(det) > _DEGENERATE
-        det = np.where(independent, det, 1.0)
+        volume = np.abs(det)
+        det = np.where(volume > _DEGENERATE, det, 1.0)
         Y = [sum(r[i] * normals[i][j] for i in range(3)) / det for j in range(3)]
         v = [y0[j] - Y[j] for j in range(3)]
         lam = [_dot(v, normals[i]) / det for i in range(3)]
-    independent = independent & np.all(np.isfinite(r), axis=0)
-    return Y, lam, independent
+    usable = (volume > _DEGENERATE) & np.all(np.isfinite(r), axis=0)
+    return Y, lam, np.where(usable, volume, 0.0)
 
 
 # (m, n) -> (problem, x, scale, target, A, b); built once, re-solved through Parameters.

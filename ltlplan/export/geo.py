@@ -8,10 +8,10 @@ plane* (ENU) at the origin, converted with :func:`pymap3d.enu2geodetic` on WGS84
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from ltlplan.exceptions import MissingDependencyError
+from ltlplan.workspace import Origin
 
-from ltlplan.exceptions import InputError, MissingDependencyError
+__all__ = ["Origin", "enu_to_geodetic", "geodetic_to_enu"]
 
 #: Decimal places written for latitude and longitude: 1e-7 degree is about 1.1 cm, the
 #: resolution of MAVLink's degE7 integers.
@@ -26,68 +26,6 @@ def _pymap3d():
             f"cannot import pymap3d ({err}); the geographic formats need it: `pip install pymap3d`"
         ) from None
     return pymap3d
-
-
-def _finite(value, key: str) -> float:
-    if isinstance(value, bool):
-        raise InputError(f"origin: {key} must be a number, got {value!r}")
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"origin: {key} must be a number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise InputError(f"origin: {key} must be a finite number, got {value!r}")
-    return number
-
-
-@dataclass(frozen=True)
-class Origin:
-    """The geodetic origin of the local frame: degrees (WGS84) and metres above mean sea level.
-
-    ``alt`` is the ground height at the origin (AMSL); the home position and every flight
-    altitude are measured from it. Values out of range are an :class:`InputError`.
-
-    >>> Origin(47.397742, 8.545594, 488.0)
-    Origin(lat=47.397742, lon=8.545594, alt=488.0)
-    """
-
-    lat: float
-    lon: float
-    alt: float = 0.0
-
-    def __post_init__(self) -> None:
-        lat = _finite(self.lat, "lat")
-        lon = _finite(self.lon, "lon")
-        alt = _finite(self.alt, "alt")
-        if not -90.0 < lat < 90.0:
-            raise InputError(f"origin: lat must lie strictly between -90 and 90, got {lat}")
-        if not -180.0 <= lon <= 180.0:
-            raise InputError(f"origin: lon must lie within [-180, 180], got {lon}")
-        object.__setattr__(self, "lat", lat)
-        object.__setattr__(self, "lon", lon)
-        object.__setattr__(self, "alt", alt)
-
-    @classmethod
-    def from_dict(cls, data, source: str = "origin") -> Origin:
-        """Return the origin of a workspace's ``origin: {lat, lon, alt}`` mapping.
-
-        ``alt`` defaults to 0 (sea level); an unknown or missing key is an :class:`InputError`
-        naming ``source``.
-
-        >>> Origin.from_dict({"lat": 47.4, "lon": 8.5, "alt": 488})
-        Origin(lat=47.4, lon=8.5, alt=488.0)
-        """
-        if not isinstance(data, dict):
-            raise InputError(f"{source}: must be a mapping {{lat, lon, alt}}, got {data!r}")
-        unknown = sorted(set(data) - {"lat", "lon", "alt"})
-        if unknown:
-            raise InputError(f"{source}: unknown key(s) {', '.join(map(str, unknown))}; "
-                             "expected lat, lon, alt")
-        missing = [k for k in ("lat", "lon") if k not in data]
-        if missing:
-            raise InputError(f"{source}: missing {' and '.join(missing)}; "
-                             "write `origin: {lat: ..., lon: ..., alt: ...}`")
-        return cls(data["lat"], data["lon"], data.get("alt", 0.0))
 
 
 def enu_to_geodetic(x: float, y: float, up: float, origin: Origin) -> tuple[float, float, float]:
@@ -114,7 +52,9 @@ def enu_to_geodetic(x: float, y: float, up: float, origin: Origin) -> tuple[floa
     return float(lat), float(lon), float(alt)
 
 
-def geodetic_to_enu(lat: float, lon: float, alt: float, origin: Origin) -> tuple[float, float, float]:
+def geodetic_to_enu(
+    lat: float, lon: float, alt: float, origin: Origin
+) -> tuple[float, float, float]:
     """Return the local ``(x east, y north, up)`` metres of a geodetic point: the inverse of
     :func:`enu_to_geodetic`.
 
@@ -155,4 +95,4 @@ def latlon_many(xy, origin: Origin) -> list[tuple[float, float]]:
     lat = np.asarray(lat, dtype=float).reshape(-1)
     lon = np.asarray(lon, dtype=float).reshape(-1)
     return [(round(float(a), LATLON_DECIMALS), round(float(b), LATLON_DECIMALS))
-            for a, b in zip(lat, lon)]
+            for a, b in zip(lat, lon, strict=True)]

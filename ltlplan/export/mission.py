@@ -24,6 +24,13 @@ last waypoint, and a warning says so.
 Altitudes: the home row and ``plannedHomePosition`` carry the origin's altitude (AMSL); every
 other item is relative to home (MAV_FRAME_GLOBAL_RELATIVE_ALT). GeoJSON and KML carry AMSL
 (origin ``alt`` + ``altitude``).
+
+Uploading through MAVSDK rather than QGroundControl: QGC renumbers for PX4 (which keeps no
+home item) and lowers DO_JUMP's param1 by one. MAVSDK's ``.plan`` import drops home for PX4
+but keeps param1, so the loop would restart one item late (right for ArduPilot, where MAVSDK
+inserts ``plannedHomePosition`` as seq 0). MAVSDK's WPL import keeps the home row as item 0
+for PX4 (a waypoint on the ground) and inserts a second copy of it for ArduPilot (DO_JUMP
+then lands one item early). For MAVSDK, use the ``.plan`` with ArduPilot; for PX4, use QGC.
 """
 
 from __future__ import annotations
@@ -203,11 +210,11 @@ def _check_ending(
     message = f"end: {spec.end} would break the formula '{text}': {why}"
     if spec.end == "rtl" and accepted("loiter"):
         message += "; wrote an unlimited loiter at the last waypoint"
-    else:
-        message += (
-            "; so does hovering at the last waypoint for ever: the mission satisfies the "
-            "formula only as far as its laps go; wrote an unlimited loiter at the last waypoint"
-        )
+        return "loiter", [message]
+    if spec.end == "rtl":
+        message += "; so does hovering at the last waypoint for ever"
+    message += ("; the mission satisfies the formula only as far as its laps go; "
+                "wrote an unlimited loiter at the last waypoint")
     return "loiter", [message]
 
 
@@ -253,7 +260,7 @@ def mission_items(
                     home_lat, home_lon, alt, role="takeoff"),
     ]
     first_suffix_seq = None
-    for k, (w, (lat, lon)) in enumerate(zip(waypoints, coords)):
+    for k, (w, (lat, lon)) in enumerate(zip(waypoints, coords, strict=True)):
         if w.phase == "suffix" and first_suffix_seq is None:
             first_suffix_seq = len(items)
         items.append(MissionItem(CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT, _NO_YAW,
@@ -394,7 +401,8 @@ def _features(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy, fmt: st
     home = latlon(*spec.home_xy, origin)
     coords = latlon_many([(w.x, w.y) for w in waypoints], origin)
     path = _dedupe(_default_path(waypoints, spec) if path_xy is None else path_xy)
-    return home, list(zip(waypoints, coords)), latlon_many(path, origin) if len(path) > 1 else []
+    line = latlon_many(path, origin) if len(path) > 1 else []
+    return home, list(zip(waypoints, coords, strict=True)), line
 
 
 def geojson_text(
@@ -454,7 +462,8 @@ def trajectory_geojson_text(xy_array, spec: MissionSpec) -> str:
 
     >>> import json, numpy as np
     >>> o = Origin(47.397742, 8.545594, 488.0)
-    >>> t = json.loads(trajectory_geojson_text(np.array([[0, 0], [50, 0]]), MissionSpec(o, 30, (0, 0))))
+    >>> xy = np.array([[0.0, 0.0], [50.0, 0.0]])
+    >>> t = json.loads(trajectory_geojson_text(xy, MissionSpec(o, 30, (0, 0))))
     >>> t["features"][0]["geometry"]["coordinates"][1]
     [8.5462563, 47.397742, 518.0]
     """

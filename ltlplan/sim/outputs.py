@@ -65,6 +65,15 @@ def write_outputs(result: SimResult, out_dir: str | Path, plots: bool = True) ->
         files["csv"] = str(write_atomic(out / "trajectory.csv", trajectory_csv(result)))
     else:
         files["csv"] = str(write_atomic(out / "runs.csv", runs_csv(result)))
+    ws = result.workspace
+    if ws.origin is not None and ws.altitude is not None:
+        from ltlplan.export.mission import MissionSpec, trajectory_geojson_text
+
+        spec = MissionSpec(ws.origin, ws.altitude, ws.start[:2])
+        n = int(result.rollouts.steps[0])
+        files["geojson"] = str(write_atomic(
+            out / "trajectory.geojson",
+            trajectory_geojson_text(result.rollouts.states[:n, 0, :2], spec)))
     if plots:
         from ltlplan.plots import save_timeseries, save_trajectories
 
