@@ -93,7 +93,27 @@ def with_spec(command):
     return command
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Group(click.Group):
+    """A group whose usage errors print one line naming the option first, then the usage."""
+
+    def main(self, *args, **kwargs):
+        kwargs["standalone_mode"] = False
+        try:
+            return super().main(*args, **kwargs)
+        except click.UsageError as err:
+            _stderr(f"error: {err.format_message()}")
+            if err.ctx is not None:
+                _stderr(err.ctx.get_usage())
+            sys.exit(2)
+        except click.ClickException as err:
+            _stderr(f"error: {err.format_message()}")
+            sys.exit(err.exit_code)
+        except click.exceptions.Abort:
+            _stderr("aborted")
+            sys.exit(1)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--debug", is_flag=True, help="Show the traceback of an internal error.")
 @click.version_option(package_name="ltlplan")
 def main(debug: bool) -> None:

@@ -129,16 +129,16 @@ def _run_points(product: Product, states) -> tuple[RunPoint, ...]:
     )
 
 
-def _start_cell_check(ws: Workspace, grid: GridTS) -> None:
+def _start_cell_problem(ws: Workspace, grid: GridTS) -> str | None:
+    """Say so when the start pose is safe but its cell's centre is inside a safety radius."""
     labels = grid.labels(grid.start)
     hit = sorted(o.name for o in ws.obstacles if o.name in labels)
-    if hit:
-        cx, cy = grid.centers([grid.start])[0]
-        raise InputError(
-            f"{ws.path}: start: the start cell's centre ({cx:g}, {cy:g}) lies within the "
-            f"safety radius of {', '.join(hit)}; a finer grid.resolution (or moving the start) "
-            "helps"
-        )
+    if not hit:
+        return None
+    cx, cy = grid.centers([grid.start])[0]
+    return (f"{ws.path}: start: the start cell's centre ({cx:g}, {cy:g}) lies within the "
+            f"safety radius of {', '.join(hit)}; a finer grid.resolution (or moving the "
+            "start) helps")
 
 
 def _free_component(grid: GridTS, free: np.ndarray, seeds: np.ndarray) -> np.ndarray:
@@ -230,10 +230,15 @@ def plan(
     t_translate = time.perf_counter() - t1
 
     grid = build_grid(ws)
-    _start_cell_check(ws, grid)
+    start_problem = _start_cell_problem(ws, grid)
     t2 = time.perf_counter()
     product = build_product(grid, buchi)
     lasso, stats = optimal_lasso(product, alpha)
+    if start_problem is not None:
+        # a grid artefact, not a property of the site: never report it as (possibly) infeasible
+        if lasso is None:
+            raise InputError(start_problem)
+        warnings.append(start_problem)
     classification, relaxed = FEASIBLE, False
     if lasso is None and any(o.relaxable and o.radius < o.safety_radius for o in ws.obstacles):
         relaxed_grid = build_grid(ws, relaxed=True)

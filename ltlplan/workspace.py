@@ -156,6 +156,7 @@ class _Reader:
 
     def __init__(self, path: str) -> None:
         self.path = path
+        self.names: dict[str, str] = {}  # every AP defined so far, and where
 
     def fail(self, where: str, message: str) -> InputError:
         return InputError(f"{self.path}: {where}: {message}")
@@ -208,10 +209,13 @@ class _Reader:
                     f" (Spot reads a capital letter as an operator: '{value}' would be "
                     f"'{value[0]} {value[1:]}')"
                 )
-            raise self.fail(
-                where, f"name {value!r} must match [a-z_][a-z0-9_]*{why}; use e.g. "
-                f"'{str(value).lower()}'"
-            )
+            lower = str(value).lower()
+            fix = f"; use e.g. '{lower}'" if NAME_RE.match(lower) and lower != OBS else ""
+            raise self.fail(where, f"name {value!r} must match [a-z_][a-z0-9_]*{why}{fix}")
+        if value in self.names:
+            raise self.fail(where, f"'{value}' is already defined at {self.names[value]}; "
+                            "names must be unique")
+        self.names[value] = where
         if value == OBS:
             raise self.fail(where, "'obs' is reserved: it is the union of all obstacles")
         from ltlplan.interfaces.spot import name_is_plain_ap
@@ -371,8 +375,8 @@ def _inspection_regions(r: _Reader, items: list, obstacles) -> tuple[Region, ...
             f"{name}_end": corridor(line.core, stop - width, stop, standoff, width, side),
         }
         for ap, geom in shapes.items():
-            if not NAME_RE.match(ap):
-                raise r.fail(f"{where}.name", f"'{ap}' is not a valid name; shorten {name!r}")
+            if ap != name:
+                r.name(ap, f"{where}.name (its '{ap[len(name):]}' part)")
             regions.append(Region(ap, Polygon(geom)))
     return tuple(regions)
 
@@ -433,10 +437,6 @@ def _validate(r: _Reader, ws: Workspace) -> None:
                 f"extent {extent:g} is not a whole number of cells of {ws.resolution:g} "
                 f"({cells:.6g}); change grid.resolution or the bounds",
             )
-    names = [o.name for o in ws.obstacles] + [g.name for g in ws.regions]
-    for name in names:
-        if names.count(name) > 1:
-            raise r.fail("name", f"'{name}' is defined twice; names must be unique")
     x, y, _ = ws.start
     if not (xmin <= x <= xmax and ymin <= y <= ymax):
         raise r.fail("start", f"({x:g}, {y:g}) is outside the bounds")

@@ -41,11 +41,11 @@ BACKENDS: tuple[str, ...] = ("fast", "cvxpy")
 # chunks also stay in cache, which measured faster than larger ones.
 _CHUNK_ELEMS = 1 << 18
 
-# Rows are normalised to unit length, so this bounds |sin| of the angle between
-# two rows (or the volume spanned by three).  Below it the subset's face would
-# lie ~1/_DEGENERATE away and be pure rounding noise; the enumeration stays
-# complete without it because a linearly independent subset reaches the same
-# optimum.
+# Row subsets spanning less than this volume (rows are unit vectors: |sin| of
+# the angle of two, |det| of three) count as linearly dependent.  Skipping
+# truly dependent subsets loses nothing, since an independent one spans the
+# same face; nearly dependent ones have faces ~1/_DEGENERATE away, computed
+# from rounding noise.
 _DEGENERATE = 1e-10
 
 # Relative size of the rounding error in a residual (a few hundred ulps).
@@ -53,7 +53,8 @@ _ROUNDING = 64 * np.finfo(float).eps
 
 # Clarabel's duality-gap tolerance for the reference backend.  Its default
 # (1e-8) and even 1e-9 leave errors up to ~1e-6 in x on random QPs; 1e-11
-# brings them to ~1e-8, while 1e-12 makes Clarabel stall.
+# brings them to ~1e-8 where complementarity is strict, while 1e-12 sometimes
+# makes Clarabel stall.  `_polish` does the rest.
 _CLARABEL_GAP = 1e-11
 
 # Rows within this (relative) distance of Clarabel's solution count as active
@@ -136,7 +137,9 @@ def solve_qp_batch(
     onto the affine hull of some linearly independent set of at most n rows,
     so it tries every such set (``C(m, 0) + ... + C(m, n)`` of them, e.g. 299
     for m = 12, n = 3), keeps the projections with non-negative multipliers
-    that satisfy all rows, and returns the closest.  Sets whose rows are
+    that satisfy all rows, and returns the closest -- preferring candidates
+    feasible to rounding error over those feasible only within ``tol``, which
+    could otherwise undercut the optimum from a nearby face.  Sets whose rows are
     parallel to within a sine of 1e-10 are skipped (their face would lie
     ~1e10 away, lost in rounding), so a QP whose optimum is such a far vertex
     would be answered wrongly or reported infeasible.  Large batches are
@@ -320,14 +323,15 @@ def _fast_chunk(
             # the forward error of y, which grows like 1/volume^2 as rows get parallel.
             r_size = reduce(np.maximum, [np.abs(ri[keep]) for ri in r], size)
             rounding = _ROUNDING * (size + r_size) / np.maximum(volume, _DEGENERATE) ** 2
+            ok = np.ones(ci.shape, dtype=bool)
             exact = np.ones(ci.shape, dtype=bool)
             for i in range(m):
                 resid = sum(AT[j, i].take(ci) * Y[j] for j in range(n)) - bT[i].take(ci)
                 row_size = b_scale[i].take(ci)
-                ok = resid <= tol * (size + row_size)
-                exact = exact[ok] & (resid[ok] <= rounding[ok] + _ROUNDING * row_size[ok])
-                ci, obj, size, rounding = ci[ok], obj[ok], size[ok], rounding[ok]
-                Y = [Yj[ok] for Yj in Y]
+                ok &= resid <= tol * (size + row_size)
+                exact &= resid <= rounding + _ROUNDING * row_size
+            ci, obj, exact = ci[ok], obj[ok], exact[ok]
+            Y = [Yj[ok] for Yj in Y]
             # A candidate feasible only within tol can undercut the optimum by
             # about tol * distance and, next to nearly parallel rows, sit far
             # from it; one feasible to rounding cannot undercut it.  So the
@@ -527,9 +531,11 @@ def max_min_rate_batch(
     used when even the relaxed QP is infeasible.  The LP is solved exactly by
     evaluating every vertex of its feasible region: box corners, crossings of
     two rate planes on a box edge, and meeting points of three rate planes.
-    When the maximiser is not unique, the least-norm one is returned (found
-    by the fast QP over the optimal set), so with 0 in the box and rates that
-    do not depend on u the robot stops instead of picking an arbitrary corner.
+    When the maximiser is not unique, the least-norm one is returned (the
+    optimal set is a polygon, and its point nearest 0 is found the same way,
+    among its vertices and the feet of 0 on its edge lines), so with 0 in the
+    box and rates that do not depend on u the robot stops instead of picking
+    an arbitrary corner.
 
     Parameters
     ----------
@@ -576,7 +582,7 @@ def max_min_rate_batch(
 
     pairs, triples = _tuples(p, 2), _tuples(p, 3)
     n_cand = 4 + 4 * len(pairs) + len(triples)
-    chunk = max(1, _CHUNK_ELEMS // (n_cand * p))
+    chunk = max(1, _CHUNK_ELEMS // n_cand)
     out = np.empty((B, 2))
     for start in range(0, B, chunk):
         sl = slice(start, start + chunk)
@@ -593,56 +599,82 @@ def _max_min_chunk(
     triples: np.ndarray,
 ) -> np.ndarray:
     C = A.shape[0]
-    cands = [
-        np.stack(
-            [lo, np.stack([lo[:, 0], hi[:, 1]], -1), np.stack([hi[:, 0], lo[:, 1]], -1), hi], 1
-        ),
-    ]
+    (lo0, lo1), (hi0, hi1) = lo.T[:, :, None], hi.T[:, :, None]
+    # Candidates as one (C, K) array per coordinate: corners first.
+    u0 = [np.broadcast_to(lo0, (C, 2)), np.broadcast_to(hi0, (C, 2))]
+    u1 = [np.hstack([lo1, hi1]), np.hstack([lo1, hi1])]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         if len(pairs):
-            # a_i.u + c_i = a_j.u + c_j  <=>  D.u = e
-            D = A[:, pairs[:, 0]] - A[:, pairs[:, 1]]
-            e = c[:, pairs[:, 1]] - c[:, pairs[:, 0]]
-            for axis in (0, 1):
-                other = 1 - axis
-                for bound in (lo, hi):
-                    v = bound[:, axis, None]
-                    u_other = (e - D[..., axis] * v) / D[..., other]
-                    cand = np.empty((*e.shape, 2))
-                    cand[..., axis] = v
-                    cand[..., other] = u_other
-                    cands.append(cand)
+            # a_i.u + c_i = a_j.u + c_j  <=>  D.u = e, met on each box edge.
+            i, j = pairs.T
+            D0, D1 = A[:, i, 0] - A[:, j, 0], A[:, i, 1] - A[:, j, 1]
+            e = c[:, j] - c[:, i]
+            for v0 in (lo0, hi0):
+                u0.append(np.broadcast_to(v0, e.shape))
+                u1.append((e - D0 * v0) / D1)
+            for v1 in (lo1, hi1):
+                u0.append((e - D1 * v1) / D0)
+                u1.append(np.broadcast_to(v1, e.shape))
         if len(triples):
             i, j, k = triples.T
-            D1, D2 = A[:, i] - A[:, j], A[:, i] - A[:, k]
+            P0, P1 = A[:, i, 0] - A[:, j, 0], A[:, i, 1] - A[:, j, 1]
+            Q0, Q1 = A[:, i, 0] - A[:, k, 0], A[:, i, 1] - A[:, k, 1]
             e1, e2 = c[:, j] - c[:, i], c[:, k] - c[:, i]
-            det = D1[..., 0] * D2[..., 1] - D1[..., 1] * D2[..., 0]
-            cands.append(
-                np.stack([e1 * D2[..., 1] - e2 * D1[..., 1], D1[..., 0] * e2 - D2[..., 0] * e1], -1)
-                / det[..., None]
-            )
-        U = np.concatenate(cands, axis=1)
-        slack = _BOX_SLACK * (1.0 + np.abs(lo) + np.abs(hi))[:, None, :]
-        inside = np.all((U >= lo[:, None, :] - slack) & (U <= hi[:, None, :] + slack), axis=-1)
+            det = P0 * Q1 - P1 * Q0
+            u0.append((e1 * Q1 - e2 * P1) / det)
+            u1.append((P0 * e2 - Q0 * e1) / det)
+        U0, U1 = np.hstack(u0), np.hstack(u1)
+        s0 = _BOX_SLACK * (1.0 + np.abs(lo0) + np.abs(hi0))
+        s1 = _BOX_SLACK * (1.0 + np.abs(lo1) + np.abs(hi1))
+        inside = (U0 >= lo0 - s0) & (U0 <= hi0 + s0) & (U1 >= lo1 - s1) & (U1 <= hi1 + s1)
         # Clipping keeps every candidate admissible, so its value below is exact.
-        U = np.clip(np.where(inside[..., None], U, 0.0), lo[:, None, :], hi[:, None, :])
-        vals = (np.einsum("ckd,cpd->ckp", U, A) + c[:, None, :]).min(axis=-1)
-        vals = np.where(inside, vals, -np.inf)
+        U0 = np.minimum(np.maximum(np.where(inside, U0, lo0), lo0), hi0)
+        U1 = np.minimum(np.maximum(np.where(inside, U1, lo1), lo1), hi1)
+        vals = A[:, 0, 0, None] * U0 + A[:, 0, 1, None] * U1 + c[:, 0, None]
+        for r in range(1, A.shape[1]):
+            np.minimum(
+                vals, A[:, r, 0, None] * U0 + A[:, r, 1, None] * U1 + c[:, r, None], out=vals
+            )
+        vals[~inside] = -np.inf
+    rows = np.arange(C)
     pick = vals.argmax(axis=1)
-    top = vals[np.arange(C), pick]
-    vertex = U[np.arange(C), pick]
-    # Least-norm point of {u in box : a_i.u + c_i >= top - delta for all i}.
+    top = vals[rows, pick]
     reach = np.abs(lo).max(axis=1) + np.abs(hi).max(axis=1)
     size = np.abs(c).max(axis=1) + np.abs(A).sum(axis=2).max(axis=1) * reach
-    delta = _TIE * (1.0 + np.abs(top) + size)
-    box = np.broadcast_to(np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]]), (C, 4, 2))
-    res = _solve_fast(
-        np.zeros((C, 2)),
-        np.concatenate([-A, box], axis=1),
-        np.concatenate([c - (top - delta)[:, None], hi, -lo], axis=1),
-        np.ones(2),
-        tol=1e-12,
-    )
-    # The optimal set always contains `vertex`; the fallback only guards rounding.
-    least = np.where(res.feasible[:, None], res.x, vertex)
-    return np.clip(least, lo, hi)
+    delta = (_TIE * (1.0 + np.abs(top) + size))[:, None]
+    # Least-norm point of the optimal set O = {u in box : a_i.u + c_i >= top}:
+    # 0 itself, or the projection of 0 onto a line carrying an edge of O (a
+    # box edge or a level line a_i.u + c_i = top), or a vertex of O (two such
+    # lines crossing, box corners included); the LP vertex found above is in O
+    # whatever rounding does.
+    g = top[:, None] - c
+    a0, a1 = A[..., 0], A[..., 1]
+    zero = np.zeros((C, 1))
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        foot = g / (a0 * a0 + a1 * a1)
+        u0 = [U0[rows, pick, None], zero, a0 * foot, lo0, hi0, zero, zero, U0[:, :4]]
+        u1 = [U1[rows, pick, None], zero, a1 * foot, zero, zero, lo1, hi1, U1[:, :4]]
+        for v0 in (lo0, hi0):
+            u0.append(np.broadcast_to(v0, g.shape))
+            u1.append((g - a0 * v0) / a1)
+        for v1 in (lo1, hi1):
+            u0.append((g - a1 * v1) / a0)
+            u1.append(np.broadcast_to(v1, g.shape))
+        if len(pairs):
+            i, j = pairs.T
+            det = a0[:, i] * a1[:, j] - a1[:, i] * a0[:, j]
+            u0.append((g[:, i] * a1[:, j] - g[:, j] * a1[:, i]) / det)
+            u1.append((a0[:, i] * g[:, j] - a0[:, j] * g[:, i]) / det)
+        V0, V1 = np.hstack(u0), np.hstack(u1)
+        ok = (V0 >= lo0 - s0) & (V0 <= hi0 + s0) & (V1 >= lo1 - s1) & (V1 <= hi1 + s1)
+        V0 = np.minimum(np.maximum(np.where(ok, V0, lo0), lo0), hi0)
+        V1 = np.minimum(np.maximum(np.where(ok, V1, lo1), lo1), hi1)
+        for r in range(A.shape[1]):
+            ok &= (
+                A[:, r, 0, None] * V0 + A[:, r, 1, None] * V1 + c[:, r, None]
+                >= top[:, None] - delta
+            )
+        ok[:, 0] = True
+        norm2 = np.where(ok, V0 * V0 + V1 * V1, np.inf)
+    best = norm2.argmin(axis=1)
+    return np.stack([V0[rows, best], V1[rows, best]], axis=1)

@@ -57,15 +57,16 @@ def formula_aps(formula) -> list[str]:
 def name_is_plain_ap(name: str) -> bool:
     """Return True when Spot reads ``name`` as exactly one atomic proposition of that name.
 
-    >>> name_is_plain_ap("goal"), name_is_plain_ap("true")
-    (True, False)
+    >>> name_is_plain_ap("goal"), name_is_plain_ap("true"), name_is_plain_ap("xor")
+    (True, False, False)
     """
     spot, _ = _spot()
     try:
-        f = spot.formula(name)
+        # inside a formula, not alone: Spot reads `xor` alone as an AP but `F xor` as an error
+        f = spot.formula(f"X {name} & F ({name}) & G({name} -> {name})")
     except SyntaxError:
         return False
-    return f.is_literal() and f.kind() == spot.op_ap and str(f) == name
+    return [str(ap) for ap in spot.atomic_prop_collect(f)] == [name]
 
 
 def is_satisfiable(formula) -> bool:
