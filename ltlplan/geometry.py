@@ -18,7 +18,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
-from shapely.ops import substring
+from shapely.ops import polylabel, substring
 
 
 def _as_points(points) -> np.ndarray:
@@ -139,6 +139,10 @@ class Disc:
         """A point deep inside the shape (a flight target that is surely in the region)."""
         return self.center
 
+    @property
+    def geometry(self):
+        return Point(self.center).buffer(self.radius, quad_segs=32)
+
 
 @dataclass(frozen=True)
 class Rect:
@@ -156,6 +160,10 @@ class Rect:
         """A point deep inside the shape (a flight target that is surely in the region)."""
         return ((self.min[0] + self.max[0]) / 2, (self.min[1] + self.max[1]) / 2)
 
+    @property
+    def geometry(self):
+        return shapely.box(self.min[0], self.min[1], self.max[0], self.max[1])
+
 
 @dataclass(frozen=True)
 class Polygon:
@@ -172,13 +180,24 @@ class Polygon:
         return shapely.intersects_xy(self.geometry, pts[:, 0], pts[:, 1])
 
     def interior_point(self) -> tuple[float, float]:
-        p = self.geometry.point_on_surface()
-        return (p.x, p.y)
+        return deepest_point(self.geometry)
 
     def outlines(self) -> list[np.ndarray]:
         """The exterior rings, as (n, 2) arrays (for plots)."""
         parts = getattr(self.geometry, "geoms", [self.geometry])
         return [np.asarray(part.exterior.coords) for part in parts]
+
+
+def deepest_point(geometry) -> tuple[float, float]:
+    """Return the point of a shape farthest from its boundary (of its largest part).
+
+    >>> deepest_point(shapely.box(0, 0, 4, 2))
+    (2.0, 1.0)
+    """
+    parts = getattr(geometry, "geoms", [geometry])
+    largest = max(parts, key=lambda g: g.area)
+    p = polylabel(largest, tolerance=1e-3)
+    return (round(p.x, 9), round(p.y, 9))
 
 
 def corridor(line, start: float, stop: float, standoff: float, width: float, side: str):

@@ -139,8 +139,8 @@ def solve_qp_batch(
     for m = 12, n = 3), keeps the projections with non-negative multipliers
     that satisfy all rows, and returns the closest -- preferring candidates
     feasible to rounding error over those feasible only within ``tol``, which
-    could otherwise undercut the optimum from a nearby face.  Sets whose rows are
-    parallel to within a sine of 1e-10 are skipped (their face would lie
+    could otherwise undercut the optimum from a nearby face.  Sets whose rows
+    are parallel to within a sine of 1e-10 are skipped (their face would lie
     ~1e10 away, lost in rounding), so a QP whose optimum is such a far vertex
     would be answered wrongly or reported infeasible.  Large batches are
     processed in chunks of bounded memory.
@@ -325,11 +325,13 @@ def _fast_chunk(
             rounding = _ROUNDING * (size + r_size) / np.maximum(volume, _DEGENERATE) ** 2
             ok = np.ones(ci.shape, dtype=bool)
             exact = np.ones(ci.shape, dtype=bool)
+            A_c = AT.take(ci, axis=2)
+            b_c = bT.take(ci, axis=1)
+            b_scale_c = b_scale.take(ci, axis=1)
             for i in range(m):
-                resid = sum(AT[j, i].take(ci) * Y[j] for j in range(n)) - bT[i].take(ci)
-                row_size = b_scale[i].take(ci)
-                ok &= resid <= tol * (size + row_size)
-                exact &= resid <= rounding + _ROUNDING * row_size
+                resid = sum(A_c[j, i] * Y[j] for j in range(n)) - b_c[i]
+                ok &= resid <= tol * (size + b_scale_c[i])
+                exact &= resid <= rounding + _ROUNDING * b_scale_c[i]
             ci, obj, exact = ci[ok], obj[ok], exact[ok]
             Y = [Yj[ok] for Yj in Y]
             # A candidate feasible only within tol can undercut the optimum by

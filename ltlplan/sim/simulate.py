@@ -8,10 +8,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import shapely
 
 from ltlplan.control.controller import FALLBACK, HOLD, NOMINAL, RELAXED, ControlLaw
 from ltlplan.exceptions import InputError
-from ltlplan.geometry import labels_at
+from ltlplan.geometry import deepest_point, labels_at
 from ltlplan.main import FEASIBLE, INFEASIBLE, POSSIBLY_FEASIBLE, PlanResult, plan
 from ltlplan.sim.dynamics import NoiseStream, unicycle_step
 from ltlplan.sim.trace import goals_in_order, satisfies
@@ -28,6 +29,7 @@ class FlightPlan:
     targets: np.ndarray  # (T, 2)
     goals: tuple[frozenset[str], ...]  # region APs gained at goal targets, in order
     last_lap_start: int | None  # index of the target that opens the last lap
+    enter: tuple[frozenset[str], ...] = ()  # per target: regions the body must be in to pass
 
 
 def flight_plan(ws: Workspace, result: PlanResult, laps: int = 1) -> FlightPlan:
@@ -54,7 +56,7 @@ def flight_plan(ws: Workspace, result: PlanResult, laps: int = 1) -> FlightPlan:
         sequence += suffix
     region_names = {r.name for r in ws.regions}
     regions = {r.name: r for r in ws.regions}
-    targets, goals = [], []
+    targets, goals, enter = [], [], []
     previous: set[str] | None = None
     last_point = None
     for k, w in enumerate(sequence):
@@ -65,16 +67,18 @@ def flight_plan(ws: Workspace, result: PlanResult, laps: int = 1) -> FlightPlan:
         last_point = (w.x, w.y)
         here = set(w.labels) & region_names
         point = (w.x, w.y)
-        if previous is not None and here - previous:
-            gained = here - previous
-            goals.append(frozenset(gained))
-            if len(gained) == 1:
-                point = regions[next(iter(gained))].interior_point()
+        gained = frozenset(here - previous) if previous is not None else frozenset()
+        if gained:
+            goals.append(gained)
+            inside = shapely.intersection_all([regions[n].shape.geometry for n in gained])
+            if not inside.is_empty and inside.area > 0:
+                point = deepest_point(inside)
         previous = here
         if k == last_lap:
             last_lap = len(targets)
         targets.append(point)
-    return FlightPlan(np.asarray(targets, dtype=float), tuple(goals), last_lap)
+        enter.append(gained)
+    return FlightPlan(np.asarray(targets, dtype=float), tuple(goals), last_lap, tuple(enter))
 
 
 @dataclass(frozen=True)
@@ -157,6 +161,7 @@ def fly(ws: Workspace, law: ControlLaw, fp: FlightPlan, runs: int = 1, seed: int
             while True:
                 target = fp.targets[np.minimum(target_idx, n_targets - 1)]
                 close = np.hypot(*(q - target).T) < tol
+                close &= _body_inside(ws, fp, target_idx, x[:, :2], close)
                 advance = close & (target_idx < n_targets - 1) & alive
                 if not advance.any():
                     break
@@ -213,6 +218,21 @@ def fly(ws: Workspace, law: ControlLaw, fp: FlightPlan, runs: int = 1, seed: int
         time_to_goal=time_to_goal, lap_step=lap_step, stalls=stalls,
         relaxed_steps=relaxed_steps, fallback_steps=fallback_steps,
     )
+
+
+def _body_inside(ws: Workspace, fp: FlightPlan, target_idx, p, candidates) -> np.ndarray:
+    """True where the body is inside every region its goal target asks it to enter."""
+    ok = np.ones(len(p), dtype=bool)
+    if not fp.enter:
+        return ok
+    regions = {r.name: r for r in ws.regions}
+    for k in np.flatnonzero(candidates):
+        need = fp.enter[min(int(target_idx[k]), len(fp.enter) - 1)]
+        for name in need:
+            if not regions[name].contains(p[k:k + 1])[0]:
+                ok[k] = False
+                break
+    return ok
 
 
 def _tangent(law: ControlLaw, q: np.ndarray, target: np.ndarray) -> np.ndarray:
