@@ -163,9 +163,12 @@ def check(workspace, spec_file, formula, as_json):
               show_default=True, help="Mission files: how the mission ends.")
 @click.option("--dot", "dot_file", type=click.Path(dir_okay=False),
               help="Write the product's reachable accepting part as Graphviz DOT (small grids).")
+@click.option("--plot", "plot_file", type=click.Path(dir_okay=False),
+              help="Draw the site and the plan to this PNG.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @_guarded
-def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file, as_json):
+def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file, plot_file,
+         as_json):
     """The optimal plan: prefix and repeated suffix, as waypoints. Exit codes as check."""
     from ltlplan.main import check_plan_file, plan_format, write_plan
     from ltlplan.main import plan as run_plan
@@ -177,6 +180,10 @@ def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file,
         check_plan_file(ws, out_format)
     result = run_plan(ws, formula=formula, spec_file=spec_file, alpha=alpha)
     _warn(result.warnings)
+    if plot_file:
+        from ltlplan.plots import save_plan
+
+        save_plan(result, plot_file)
     if dot_file:
         from ltlplan.export.dot import product_dot
         from ltlplan.export.files import write_atomic

@@ -95,6 +95,31 @@ def save_trajectories(result, path: str | Path) -> Path:
     return _save(fig, path)
 
 
+def save_plan(result, path: str | Path) -> Path:
+    """Save the site with a plan's grid run (prefix solid, suffix dashed) and waypoints."""
+    plt = _pyplot()
+    ws = result.workspace
+    fig, ax = plt.subplots(figsize=(7, 7 * (ws.bounds[3] - ws.bounds[2])
+                                    / (ws.bounds[1] - ws.bounds[0]) + 0.5))
+    draw_site(ax, ws)
+    run = list(result.prefix) + list(result.suffix[:1])
+    if run:
+        ax.plot([p.x for p in run], [p.y for p in run], color="tab:blue", lw=1.5,
+                label="prefix")
+    if len(result.suffix) > 1:
+        loop = list(result.suffix) + [result.suffix[0]]
+        ax.plot([p.x for p in loop], [p.y for p in loop], color="tab:purple", lw=1.5,
+                ls="--", label="suffix (repeated)")
+    wps = result.waypoints
+    if wps:
+        ax.plot([w.x for w in wps], [w.y for w in wps], "ko", ms=3, label="waypoints")
+    ax.plot(*ws.start[:2], "b^", ms=8, label="start")
+    cost = "no plan" if result.cost is None else f"cost {result.cost:.2f}"
+    ax.set_title(f"{ws.name or Path(ws.path).stem}: {result.classification}, {cost}")
+    ax.legend(loc="lower right", fontsize=8)
+    return _save(fig, path)
+
+
 def save_timeseries(result, path: str | Path, k: int = 0) -> Path:
     """Save h_min, v, omega and lambda of rollout ``k`` against time as a PNG."""
     from ltlplan.sim.simulate import clearances
