@@ -100,6 +100,12 @@ class Obstacle:
         normal = np.where(dist[:, None] > 0, diff / safe[:, None], np.array([1.0, 0.0]))
         return dist, normal
 
+    def bounds(self, relaxed: bool = False) -> tuple[float, float, float, float]:
+        """The box (xmin, ymin, xmax, ymax) holding every point inside the radius in force."""
+        core = np.asarray(self.core)
+        r = self.keep_out(relaxed)
+        return (*(core.min(axis=0) - r), *(core.max(axis=0) + r))
+
     def keep_out(self, relaxed: bool = False) -> float:
         """Return the radius in force: the physical one when relaxed (and relaxable)."""
         return self.radius if relaxed and self.relaxable else self.safety_radius
@@ -143,6 +149,11 @@ class Disc:
     def geometry(self):
         return Point(self.center).buffer(self.radius, quad_segs=32)
 
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        r = self.radius
+        return (self.center[0] - r, self.center[1] - r, self.center[0] + r, self.center[1] + r)
+
 
 @dataclass(frozen=True)
 class Rect:
@@ -164,6 +175,10 @@ class Rect:
     def geometry(self):
         return shapely.box(self.min[0], self.min[1], self.max[0], self.max[1])
 
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        return (*self.min, *self.max)
+
 
 @dataclass(frozen=True)
 class Polygon:
@@ -181,6 +196,10 @@ class Polygon:
 
     def interior_point(self) -> tuple[float, float]:
         return deepest_point(self.geometry)
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        return tuple(self.geometry.bounds)
 
     def outlines(self) -> list[np.ndarray]:
         """The exterior rings, as (n, 2) arrays (for plots)."""
@@ -233,11 +252,46 @@ class Region:
     def contains(self, points) -> np.ndarray:
         return self.shape.contains(points)
 
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        return self.shape.bounds
+
     def interior_point(self) -> tuple[float, float]:
         return self.shape.interior_point()
 
 
 OBS = "obs"
+
+
+def _in_box(pts: np.ndarray, box) -> np.ndarray:
+    return np.flatnonzero((pts[:, 0] >= box[0]) & (pts[:, 1] >= box[1])
+                          & (pts[:, 0] <= box[2]) & (pts[:, 1] <= box[3]))
+
+
+def label_sets_sparse(obstacles, regions, points, relaxed: bool = False,
+                      candidates=None) -> dict[str, np.ndarray]:
+    """Return, per AP, the sorted indices of the points where it holds.
+
+    Each shape is evaluated only on the points inside its bounding box: ``candidates(box)``
+    returns their indices (by default a scan of all points; a grid passes its index window).
+    The APs are every obstacle, ``obs`` (their union) and every region.
+    """
+    pts = _as_points(points)
+    if candidates is None:
+        def candidates(box):
+            return _in_box(pts, box)
+
+    out: dict[str, np.ndarray] = {}
+    union = []
+    for ob in obstacles:
+        idx = candidates(ob.bounds(relaxed))
+        out[ob.name] = idx[ob.contains(pts[idx], relaxed)] if len(idx) else idx
+        union.append(out[ob.name])
+    out[OBS] = np.unique(np.concatenate(union)) if union else np.zeros(0, dtype=np.int64)
+    for region in regions:
+        idx = candidates(region.bounds)
+        out[region.name] = idx[region.contains(pts[idx])] if len(idx) else idx
+    return out
 
 
 def label_matrix(
@@ -252,18 +306,12 @@ def label_matrix(
     (['obs', 't'], [[True, True], [False, False]])
     """
     pts = _as_points(points)
-    columns: dict[str, np.ndarray] = {}
-    union = np.zeros(len(pts), dtype=bool)
-    for ob in obstacles:
-        columns[ob.name] = ob.contains(pts, relaxed)
-        union |= columns[ob.name]
-    columns[OBS] = union
-    for region in regions:
-        columns[region.name] = region.contains(pts)
-    aps = sorted(columns)
-    if not aps:
-        return aps, np.zeros((len(pts), 0), dtype=bool)
-    return aps, np.stack([columns[ap] for ap in aps], axis=1)
+    sparse = label_sets_sparse(obstacles, regions, pts, relaxed)
+    aps = sorted(sparse)
+    matrix = np.zeros((len(pts), len(aps)), dtype=bool)
+    for k, ap in enumerate(aps):
+        matrix[sparse[ap], k] = True
+    return aps, matrix
 
 
 def labels_at(obstacles, regions, points, relaxed: bool = False) -> list[tuple[str, ...]]:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ltlplan.geometry import labels_at
+from ltlplan.geometry import label_matrix
 from ltlplan.workspace import Workspace
 
 
@@ -24,16 +24,41 @@ class Waypoint:
         return {"x": self.x, "y": self.y, "labels": list(self.labels), "phase": self.phase}
 
 
-def _segment_ok(ws: Workspace, p, q, labels, relaxed: bool) -> bool:
-    for ob in ws.obstacles:
-        if ob.segment_distance(p, q) < ob.keep_out(relaxed):
-            return False
-    length = float(np.hypot(q[0] - p[0], q[1] - p[1]))
-    samples = max(2, int(np.ceil(length / (ws.resolution / 4))) + 1)
-    t = np.linspace(0.0, 1.0, samples)[:, None]
-    pts = np.asarray(p) + t * (np.asarray(q) - np.asarray(p))
-    return all(lbl == labels for lbl in labels_at(ws.obstacles, ws.regions, pts, relaxed))
+class _SegmentCheck:
+    """Whether a straight segment keeps every radius in force and one label set.
 
+    Shapes are prefiltered by bounding box, and point obstacles are measured all at once,
+    so a check costs little on sites with hundreds of obstacles.
+    """
+
+    def __init__(self, ws: Workspace, relaxed: bool) -> None:
+        self.ws, self.relaxed = ws, relaxed
+        self.obstacles = ws.obstacles
+        self.regions = ws.regions
+        self.ob_boxes = np.array([o.bounds(relaxed) for o in ws.obstacles]).reshape(-1, 4)
+        self.rg_boxes = np.array([r.bounds for r in ws.regions]).reshape(-1, 4)
+        self.step = ws.resolution / 4
+
+    @staticmethod
+    def _near(boxes: np.ndarray, lo, hi) -> np.ndarray:
+        return np.flatnonzero((boxes[:, 0] <= hi[0]) & (boxes[:, 2] >= lo[0])
+                              & (boxes[:, 1] <= hi[1]) & (boxes[:, 3] >= lo[1]))
+
+    def __call__(self, p, q, labels) -> bool:
+        lo, hi = np.minimum(p, q), np.maximum(p, q)
+        near_ob = [self.obstacles[k] for k in self._near(self.ob_boxes, lo, hi)]
+        for ob in near_ob:
+            if ob.segment_distance(p, q) < ob.keep_out(self.relaxed):
+                return False
+        near_rg = [self.regions[k] for k in self._near(self.rg_boxes, lo, hi)]
+        length = float(np.hypot(q[0] - p[0], q[1] - p[1]))
+        samples = max(2, int(np.ceil(length / self.step)) + 1)
+        t = np.linspace(0.0, 1.0, samples)[:, None]
+        pts = np.asarray(p) + t * (np.asarray(q) - np.asarray(p))
+        aps, found = label_matrix(near_ob, near_rg, pts, self.relaxed)
+        # shapes away from the segment hold nowhere on it, nor at its ends
+        want = np.array([ap in labels for ap in aps], dtype=bool)
+        return bool((found == want).all())
 
 def simplify(
     ws: Workspace,
@@ -60,13 +85,12 @@ def simplify(
     for k in range(n - 2, -1, -1):
         if labels[k] == labels[k + 1]:
             run_end[k] = run_end[k + 1]
+    segment_ok = _SegmentCheck(ws, relaxed)
     keep = [0]
     i = 0
     while i < n - 1:
         j = i + 1
-        while j + 1 <= run_end[i] and _segment_ok(
-            ws, points[i], points[j + 1], labels[i], relaxed
-        ):
+        while j + 1 <= run_end[i] and segment_ok(points[i], points[j + 1], labels[i]):
             j += 1
         keep.append(j)
         i = j

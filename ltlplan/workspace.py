@@ -484,7 +484,8 @@ def load_workspace(path: str | Path) -> Workspace:
     except OSError as err:
         raise InputError(f"{path}: cannot read the workspace: {err.strerror}") from None
     try:
-        data = yaml.safe_load(text)
+        # libyaml's loader when present: sites with hundreds of obstacles load 10x faster
+        data = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark else "YAML"

@@ -52,9 +52,13 @@ def _path(predecessors: np.ndarray, source: int, target: int) -> list[int]:
 def optimal_lasso(product: Product, alpha: float = 1.0) -> tuple[Lasso | None, SearchStats]:
     """Return the accepting lasso of least ``prefix + alpha * suffix`` cost, or None.
 
-    One Dijkstra from the initial state gives every prefix; accepting states are then tried
-    in order of prefix cost, each with a Dijkstra bounded by what could still beat the best
-    lasso so far, so the search stops as soon as no prefix is cheap enough.
+    One Dijkstra from the initial state gives every prefix. A reach-and-stay task ends in a
+    zero-cost hover loop, found without any further search. Otherwise one Dijkstra on the
+    reversed graph, from all candidate accepting states at once, gives each candidate a lower
+    bound on its cycle (its cheapest move out plus the distance back to the nearest
+    candidate), exact when that nearest candidate is itself; candidates are then settled in
+    order of their bound, and only an inexact one needs its own Dijkstra, bounded by what
+    could still beat the best lasso so far.
 
     >>> from ltlplan.interfaces.spot import parse_formula, translate
     >>> from ltlplan.workspace import workspace_from_dict
@@ -76,39 +80,70 @@ def optimal_lasso(product: Product, alpha: float = 1.0) -> tuple[Lasso | None, S
     reachable = np.isfinite(dist)
     candidates = np.flatnonzero(reachable & product.accepting_mask)
     candidates = candidates[np.argsort(dist[candidates], kind="stable")]
-    best: tuple[float, int, list[int], float] | None = None
-    searches = 0
     indptr, indices, data = matrix.indptr, matrix.indices, matrix.data
+    best: tuple[float, int, list[int], float] | None = None
+    # a zero-cost hover loop is the cheapest cycle there is: the first in prefix order wins
     for a in candidates:
-        a = int(a)
-        if best is not None and dist[a] >= best[0]:
-            break
         row = slice(indptr[a], indptr[a + 1])
         if np.any((indices[row] == a) & (data[row] == 0.0)):
-            cycle, cycle_cost = [a], 0.0
-        else:
-            if alpha > 0 and best is not None:
-                budget = (best[0] - dist[a]) / alpha
+            best = (float(dist[a]), int(a), [int(a)], 0.0)
+            break
+    if best is not None:
+        candidates = candidates[dist[candidates] < best[0]]
+    searches = 0
+    if len(candidates):
+        back_dist, back_pred, source = dijkstra(
+            matrix.T.tocsr(), directed=True, indices=candidates, return_predecessors=True,
+            min_only=True,
+        )
+        bounds = np.full(len(candidates), np.inf)
+        via = np.full(len(candidates), -1)
+        for k, a in enumerate(candidates):
+            row = slice(indptr[a], indptr[a + 1])
+            if row.start == row.stop:
+                continue
+            closing = data[row] + back_dist[indices[row]]
+            m = int(np.argmin(closing))
+            bounds[k], via[k] = closing[m], indices[row][m]
+        totals = dist[candidates] + alpha * bounds
+        for k in np.argsort(totals, kind="stable"):
+            a = int(candidates[k])
+            if not np.isfinite(totals[k]) or (best is not None and totals[k] >= best[0]):
+                break
+            b = int(via[k])
+            if int(source[b]) == a:
+                cycle = [a]
+                while b != a:
+                    cycle.append(b)
+                    b = int(back_pred[b])
+                cycle_cost = float(bounds[k])
             else:
-                budget = np.inf
-            preds = product.predecessors(a)
-            if not preds:
-                continue
-            searches += 1
-            d_a, p_a = dijkstra(
-                matrix, directed=True, indices=a, return_predecessors=True, limit=budget
-            )
-            closing = [(d_a[p] + w, p) for p, w in preds if np.isfinite(d_a[p])]
-            if not closing:
-                continue
-            cycle_cost, last = min(closing)
-            cycle = _path(p_a, a, last)
-        total = dist[a] + alpha * cycle_cost
-        if best is None or total < best[0]:
-            best = (total, a, cycle, cycle_cost)
+                found = _cycle_search(product, a, alpha, dist[a], best)
+                searches += 1
+                if found is None:
+                    continue
+                cycle, cycle_cost = found
+            total = dist[a] + alpha * cycle_cost
+            if best is None or total < best[0]:
+                best = (float(total), a, cycle, cycle_cost)
     stats = SearchStats(int(reachable.sum()), len(candidates), searches)
     if best is None:
         return None, stats
     _, a, cycle, cycle_cost = best
     prefix = _path(pred, init, a)[:-1]
     return Lasso(tuple(prefix), tuple(cycle), float(dist[a]), float(cycle_cost), alpha), stats
+
+
+def _cycle_search(product: Product, a: int, alpha: float, prefix: float, best):
+    """The cheapest cycle through ``a`` by its own Dijkstra, bounded by the best so far."""
+    budget = np.inf if (best is None or alpha == 0) else (best[0] - prefix) / alpha
+    preds = product.predecessors(a)
+    if not preds:
+        return None
+    d_a, p_a = dijkstra(product.matrix, directed=True, indices=a, return_predecessors=True,
+                        limit=budget)
+    closing = [(d_a[p] + w, p) for p, w in preds if np.isfinite(d_a[p])]
+    if not closing:
+        return None
+    cycle_cost, last = min(closing)
+    return _path(p_a, a, last), float(cycle_cost)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ltlplan.geometry import label_matrix
+from ltlplan.geometry import label_sets_sparse
 from ltlplan.workspace import Workspace
 
 _MOVES4 = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
@@ -62,15 +62,27 @@ def cell_of(ws: Workspace, x: float, y: float) -> int:
     return j * nx + i
 
 
-def _label_codes(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return (unique rows, inverse) of a boolean matrix, fast for up to 62 columns."""
-    if matrix.shape[1] <= 62:
-        codes = matrix.astype(np.int64) @ (np.int64(1) << np.arange(matrix.shape[1], dtype=np.int64))
-        uniq, inverse = np.unique(codes, return_inverse=True)
-        rows = ((uniq[:, None] >> np.arange(matrix.shape[1])) & 1).astype(bool)
-        return rows, inverse
-    rows, inverse = np.unique(matrix, axis=0, return_inverse=True)
-    return rows, inverse.ravel()
+def _label_ids(sparse: dict[str, np.ndarray], num_cells: int
+               ) -> tuple[np.ndarray, tuple[frozenset[str], ...]]:
+    """Return per-cell label-set ids and the distinct label sets (the empty set is id 0).
+
+    Only the labelled cells are compared, so a million mostly empty cells cost little.
+    """
+    aps = sorted(sparse)
+    labelled = np.unique(np.concatenate([v for v in sparse.values()] or [np.zeros(0, int)]))
+    matrix = np.zeros((len(labelled), len(aps)), dtype=bool)
+    for k, ap in enumerate(aps):
+        matrix[np.searchsorted(labelled, sparse[ap]), k] = True
+    ids = np.zeros(num_cells, dtype=np.int32)
+    sets: list[frozenset[str]] = [frozenset()]
+    if len(labelled):
+        # rows as opaque byte strings: one sort of short keys instead of a lexicographic one
+        packed = np.ascontiguousarray(np.packbits(matrix, axis=1))
+        keys = packed.view(np.dtype((np.void, packed.shape[1]))).ravel()
+        _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        sets += [frozenset(ap for ap, on in zip(aps, matrix[k]) if on) for k in first]
+        ids[labelled] = inverse.ravel() + 1
+    return ids, tuple(sets)
 
 
 def build_grid(ws: Workspace, relaxed: bool = False) -> GridTS:
@@ -89,16 +101,30 @@ def build_grid(ws: Workspace, relaxed: bool = False) -> GridTS:
     """
     nx, ny = ws.shape
     xmin, _, ymin, _ = ws.bounds
-    proto = GridTS(nx, ny, xmin, ymin, ws.resolution, (), np.zeros(0), (), (), 0, relaxed)
-    aps, matrix = label_matrix(ws.obstacles, ws.regions, proto.centers(), relaxed)
-    rows, inverse = _label_codes(matrix)
-    label_sets = tuple(frozenset(ap for ap, on in zip(aps, row) if on) for row in rows)
+    res = ws.resolution
+    proto = GridTS(nx, ny, xmin, ymin, res, (), np.zeros(0), (), (), 0, relaxed)
+    centers = proto.centers()
+
+    def window(box):
+        # the cells whose centres can lie in the box, from the grid's arithmetic
+        i0 = max(0, int(np.floor((box[0] - xmin) / res - 0.5)))
+        i1 = min(nx - 1, int(np.ceil((box[2] - xmin) / res - 0.5)))
+        j0 = max(0, int(np.floor((box[1] - ymin) / res - 0.5)))
+        j1 = min(ny - 1, int(np.ceil((box[3] - ymin) / res - 0.5)))
+        if i0 > i1 or j0 > j1:
+            return np.zeros(0, dtype=np.int64)
+        jj, ii = np.mgrid[j0:j1 + 1, i0:i1 + 1]
+        return (jj * nx + ii).ravel()
+
+    sparse = label_sets_sparse(ws.obstacles, ws.regions, centers, relaxed, window)
+    aps = sorted(sparse)
+    label_ids, label_sets = _label_ids(sparse, nx * ny)
     moves = tuple(
         (di, dj, math.hypot(di, dj) * ws.resolution)
         for di, dj in (_MOVES8 if ws.connectivity == 8 else _MOVES4)
     )
     return GridTS(
         nx=nx, ny=ny, xmin=xmin, ymin=ymin, resolution=ws.resolution, aps=tuple(aps),
-        label_ids=inverse.astype(np.int32), label_sets=label_sets, moves=moves,
+        label_ids=label_ids, label_sets=label_sets, moves=moves,
         start=cell_of(ws, ws.start[0], ws.start[1]), relaxed=relaxed,
     )
