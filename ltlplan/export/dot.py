@@ -5,7 +5,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from scipy.sparse.csgraph import breadth_first_order
+from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from ltlplan.exceptions import InputError
 from ltlplan.synth.lasso import Lasso
@@ -20,7 +20,8 @@ def _quote(text: str) -> str:
 
 def product_dot(product: Product, lasso: Lasso | None, max_states: int = MAX_DOT_STATES) -> str:
     """Return DOT of the product states reachable from the start that can still reach an
-    accepting state; accepting states are double circles, the plan's lasso is drawn bold.
+    accepting cycle (the states some accepting lasso may pass); accepting states are double
+    circles, the plan's lasso is drawn bold.
 
     Raises InputError when that part has more than ``max_states`` states.
     """
@@ -29,7 +30,12 @@ def product_dot(product: Product, lasso: Lasso | None, max_states: int = MAX_DOT
                                   return_predecessors=False)
     reach = np.zeros(matrix.shape[0], dtype=bool)
     reach[forward] = True
-    accepting = np.flatnonzero(reach & product.accepting_mask)
+    # an accepting state counts only on a cycle: in a strong component with an edge inside
+    _, comp = connected_components(matrix, directed=True, connection="strong")
+    coo = matrix.tocoo()
+    inner = np.zeros(matrix.shape[0], dtype=bool)
+    inner[coo.row[comp[coo.row] == comp[coo.col]]] = True
+    accepting = np.flatnonzero(reach & product.accepting_mask & inner)
     back = np.zeros(matrix.shape[0], dtype=bool)
     transposed = matrix.T.tocsr()
     for a in accepting:
