@@ -70,13 +70,18 @@ def draw_site(ax, ws: Workspace) -> None:
     ax.set_ylabel("y [m]")
 
 
+def _site_figure(ws: Workspace):
+    plt = _pyplot()
+    xmin, xmax, ymin, ymax = ws.bounds
+    fig, ax = plt.subplots(figsize=(7, 7 * (ymax - ymin) / (xmax - xmin) + 0.5))
+    draw_site(ax, ws)
+    return fig, ax
+
+
 def save_trajectories(result, path: str | Path) -> Path:
     """Save the site, the waypoints and every flown path of a simulation as a PNG."""
-    plt = _pyplot()
     ws = result.workspace
-    fig, ax = plt.subplots(figsize=(7, 7 * (ws.bounds[3] - ws.bounds[2])
-                                    / (ws.bounds[1] - ws.bounds[0]) + 0.5))
-    draw_site(ax, ws)
+    fig, ax = _site_figure(ws)
     wps = result.plan.waypoints
     if wps:
         ax.plot([w.x for w in wps], [w.y for w in wps], "k:", lw=1, label="plan")
@@ -97,11 +102,8 @@ def save_trajectories(result, path: str | Path) -> Path:
 
 def save_plan(result, path: str | Path) -> Path:
     """Save the site with a plan's grid run (prefix solid, suffix dashed) and waypoints."""
-    plt = _pyplot()
     ws = result.workspace
-    fig, ax = plt.subplots(figsize=(7, 7 * (ws.bounds[3] - ws.bounds[2])
-                                    / (ws.bounds[1] - ws.bounds[0]) + 0.5))
-    draw_site(ax, ws)
+    fig, ax = _site_figure(ws)
     run = list(result.prefix) + list(result.suffix[:1])
     if run:
         ax.plot([p.x for p in run], [p.y for p in run], color="tab:blue", lw=1.5,
