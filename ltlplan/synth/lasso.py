@@ -32,7 +32,8 @@ class Lasso:
 
 @dataclass(frozen=True)
 class SearchStats:
-    """What the search explored: reachable product states and cycle searches run."""
+    """What the search explored: reachable product states, reachable accepting states, and
+    the per-state cycle Dijkstras it still had to run."""
 
     reachable_states: int
     accepting_candidates: int
@@ -80,6 +81,7 @@ def optimal_lasso(product: Product, alpha: float = 1.0) -> tuple[Lasso | None, S
     reachable = np.isfinite(dist)
     candidates = np.flatnonzero(reachable & product.accepting_mask)
     candidates = candidates[np.argsort(dist[candidates], kind="stable")]
+    reachable_accepting = len(candidates)
     indptr, indices, data = matrix.indptr, matrix.indices, matrix.data
     best: tuple[float, int, list[int], float] | None = None
     # a zero-cost hover loop is the cheapest cycle there is: the first in prefix order wins
