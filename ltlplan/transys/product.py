@@ -70,34 +70,53 @@ def build_product(grid: GridTS, buchi: Buchi) -> Product:
     ((2, 2), 4)
     """
     q_count = buchi.num_states
-    n = grid.num_cells * q_count
+    n_cells = grid.num_cells
+    n = n_cells * q_count
     per_label = np.asarray(buchi.enabled(grid.label_sets), dtype=bool).reshape(
         len(buchi.edges), len(grid.label_sets)
     )
     enabled = per_label[:, grid.label_ids]
-    index_dtype = np.int32 if n < 2**31 - 1 else np.int64
-    rows, cols, weights = [], [], []
+    # the CSR arrays are filled in place, row by row in (cell, q) order, so that no COO
+    # triplets and no sort are needed: a million cells stay well inside memory
+    jj, ii = np.divmod(np.arange(n_cells), grid.nx)
+    valid = np.array([(0 <= ii + di) & (ii + di < grid.nx) & (0 <= jj + dj) & (jj + dj < grid.ny)
+                      for di, dj, _ in grid.moves])
+    n_moves = valid.sum(axis=0).astype(np.int64)
+    move_rank = np.cumsum(valid, axis=0) - valid
+    edge_rank = np.zeros((len(buchi.edges), n_cells), dtype=np.int64)
+    out_edges = np.zeros((q_count, n_cells), dtype=np.int64)
+    for k, (src, _, _) in enumerate(buchi.edges):
+        edge_rank[k] = out_edges[src]
+        out_edges[src] += enabled[k]
+    row_len = (out_edges * n_moves).T.ravel()
+    nnz = int(row_len.sum())
+    index_dtype = np.int32 if max(n, nnz) < 2**31 - 1 else np.int64
+    indptr = np.zeros(n + 1, dtype=index_dtype)
+    np.cumsum(row_len, out=indptr[1:])
+    indices = np.empty(nnz, dtype=index_dtype)
+    data = np.empty(nnz)
+    shifts = np.array([dj * grid.nx + di for di, dj, _ in grid.moves], dtype=index_dtype)
+    weights = np.array([w for _, _, w in grid.moves])
+    interior = valid.all(axis=0)
+    steps = np.arange(len(grid.moves), dtype=index_dtype)
     for k, (src, dst, _) in enumerate(buchi.edges):
-        on = enabled[k].reshape(grid.ny, grid.nx)
-        if not on.any():
+        cells = np.flatnonzero(enabled[k]).astype(index_dtype)
+        if len(cells) == 0:
             continue
-        for di, dj, w in grid.moves:
-            # cells (i, j) whose neighbour (i + di, j + dj) lies inside the grid
-            sub = on[max(0, -dj): grid.ny - max(0, dj), max(0, -di): grid.nx - max(0, di)]
-            jj, ii = np.nonzero(sub)
-            if len(ii) == 0:
-                continue
-            cells = (jj + max(0, -dj)).astype(index_dtype) * grid.nx + (ii + max(0, -di))
-            rows.append(cells * q_count + src)
-            cols.append((cells + (dj * grid.nx + di)) * q_count + dst)
-            weights.append(np.full(len(cells), w))
-    if rows:
-        row = np.concatenate(rows)
-        col = np.concatenate(cols)
-        data = np.concatenate(weights)
-    else:
-        row = col = np.zeros(0, dtype=index_dtype)
-        data = np.zeros(0)
+        base = (indptr[cells * q_count + src]
+                + (edge_rank[k, cells] * n_moves[cells]).astype(index_dtype))
+        inner = interior[cells]
+        # interior cells: all moves, in order, no masks (the bulk of a large grid)
+        c, b0 = cells[inner], base[inner]
+        pos = (b0[:, None] + steps[None, :]).ravel()
+        indices[pos] = ((c[:, None] + shifts[None, :]) * q_count + dst).ravel()
+        data[pos] = np.tile(weights, len(c))
+        # border cells: only the moves that stay inside the grid
+        c, b0 = cells[~inner], base[~inner]
+        ok = valid[:, c].T
+        pos = (b0[:, None] + move_rank[:, c].T.astype(index_dtype))[ok]
+        indices[pos] = ((c[:, None] + shifts[None, :]) * q_count + dst)[ok]
+        data[pos] = np.broadcast_to(weights, ok.shape)[ok]
     # explicit zeros (hover) are edges for scipy.sparse.csgraph; never eliminate them
-    matrix = sp.csr_matrix((data, (row, col)), shape=(n, n))
+    matrix = sp.csr_matrix((data, indices, indptr), shape=(n, n))
     return Product(grid=grid, buchi=buchi, matrix=matrix, enabled=enabled)
