@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 from ltlplan.geometry import label_matrix
 from ltlplan.workspace import Workspace
@@ -24,15 +25,18 @@ class Waypoint:
         return {"x": self.x, "y": self.y, "labels": list(self.labels), "phase": self.phase}
 
 
-class _SegmentCheck:
-    """Whether a straight segment keeps every radius in force and one label set.
+_CHUNK = 8  # candidates judged per call: amortises the call, wastes little past a failure
 
-    Shapes are prefiltered by bounding box, and point obstacles are measured all at once,
-    so a check costs little on sites with hundreds of obstacles.
+
+class _SegmentCheck:
+    """Which straight segments from one point keep every radius in force and one label set.
+
+    Many segments are judged at once; shapes are prefiltered by bounding box, distances are
+    shapely's exact segment distances, labels are sampled every resolution / 4.
     """
 
     def __init__(self, ws: Workspace, relaxed: bool) -> None:
-        self.ws, self.relaxed = ws, relaxed
+        self.relaxed = relaxed
         self.obstacles = ws.obstacles
         self.regions = ws.regions
         self.ob_boxes = np.array([o.bounds(relaxed) for o in ws.obstacles]).reshape(-1, 4)
@@ -44,21 +48,31 @@ class _SegmentCheck:
         return np.flatnonzero((boxes[:, 0] <= hi[0]) & (boxes[:, 2] >= lo[0])
                               & (boxes[:, 1] <= hi[1]) & (boxes[:, 3] >= lo[1]))
 
-    def __call__(self, p, q, labels) -> bool:
-        lo, hi = np.minimum(p, q), np.maximum(p, q)
+    def __call__(self, p, qs: np.ndarray, labels) -> np.ndarray:
+        """Return, per end point in ``qs`` (k, 2), whether the segment from ``p`` is fine."""
+        p = np.asarray(p, dtype=float)
+        lo = np.minimum(p, qs.min(axis=0))
+        hi = np.maximum(p, qs.max(axis=0))
         near_ob = [self.obstacles[k] for k in self._near(self.ob_boxes, lo, hi)]
-        for ob in near_ob:
-            if ob.segment_distance(p, q) < ob.keep_out(self.relaxed):
-                return False
         near_rg = [self.regions[k] for k in self._near(self.rg_boxes, lo, hi)]
-        length = float(np.hypot(q[0] - p[0], q[1] - p[1]))
-        samples = max(2, int(np.ceil(length / self.step)) + 1)
-        t = np.linspace(0.0, 1.0, samples)[:, None]
-        pts = np.asarray(p) + t * (np.asarray(q) - np.asarray(p))
+        ok = np.ones(len(qs), dtype=bool)
+        if near_ob:
+            segments = shapely.linestrings(
+                np.stack([np.broadcast_to(p, qs.shape), qs], axis=1))
+            for ob in near_ob:
+                ok &= shapely.distance(segments, ob.shape) >= ob.keep_out(self.relaxed)
+        lengths = np.hypot(*(qs - p).T)
+        counts = np.maximum(2, np.ceil(lengths / self.step).astype(int) + 1)
+        owner = np.repeat(np.arange(len(qs)), counts)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        t = (np.arange(len(owner)) - starts[owner]) / (counts[owner] - 1)
+        pts = p + t[:, None] * (qs[owner] - p)
         aps, found = label_matrix(near_ob, near_rg, pts, self.relaxed)
-        # shapes away from the segment hold nowhere on it, nor at its ends
+        # shapes away from the segments hold nowhere on them, nor at their ends
         want = np.array([ap in labels for ap in aps], dtype=bool)
-        return bool((found == want).all())
+        same = (found == want).all(axis=1) if aps else np.ones(len(pts), dtype=bool)
+        return ok & np.logical_and.reduceat(same, starts)
+
 
 def simplify(
     ws: Workspace,
@@ -86,12 +100,20 @@ def simplify(
         if labels[k] == labels[k + 1]:
             run_end[k] = run_end[k + 1]
     segment_ok = _SegmentCheck(ws, relaxed)
+    pts = np.asarray(points, dtype=float)
     keep = [0]
     i = 0
     while i < n - 1:
         j = i + 1
-        while j + 1 <= run_end[i] and segment_ok(points[i], points[j + 1], labels[i]):
-            j += 1
+        # the first end point that fails, looked for a chunk of candidates at a time
+        while j < run_end[i]:
+            top = min(run_end[i], j + _CHUNK)
+            fine = segment_ok(pts[i], pts[j + 1: top + 1], labels[i])
+            bad = np.flatnonzero(~fine)
+            if len(bad):
+                j += int(bad[0])
+                break
+            j = top
         keep.append(j)
         i = j
     return keep
