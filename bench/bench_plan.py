@@ -1,0 +1,368 @@
+"""Scale benchmark: ltlplan's ``plan`` against the networkx baseline on N x N grids.
+
+For each instance ``bench/instances/grid_N.yaml`` (see ``make_instances.py``) and each formula
+this runs, each in a fresh subprocess,
+
+* ltlplan in-process: ``plan(path, formula=F)``, timed with ``time.perf_counter`` around the
+  call (best of ``--repeat`` runs);
+* the P_MAS_TG-style baseline (``baseline_networkx.py``) on the same instance, with a
+  ``--budget`` (120 s) per instance; once it times out for a formula, larger N are skipped.
+
+Peak memory is the RSS high-water mark (``getrusage(RUSAGE_SELF).ru_maxrss``) of the subprocess
+after the call minus the same figure after its imports, so it counts everything the call
+allocated (numpy and scipy buffers included) but not the interpreter and its libraries.
+
+The costs must agree to 1e-6 wherever both finish. The issue's targets are printed at the end:
+N = 1000 in under 10 s and under 2 GiB for both formulas, and at least 100 times faster than the
+baseline at the largest N where both finish.
+
+    python bench/bench_plan.py                       # everything (several minutes)
+    python bench/bench_plan.py --max-n 160 --skip-baseline
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+INSTANCES = HERE / "instances"
+SIZES = (20, 40, 80, 160, 320, 1000)
+FORMULAS = {
+    "sequencing": "G !obs & F (a & F (b & F c))",
+    "recurrence": "G !obs & G F a & G F b & G F c",
+}
+TARGET_N = 1000
+TARGET_TIME_S = 10.0
+TARGET_MEM_MIB = 2048.0
+TARGET_SPEEDUP = 100.0
+COST_TOL = 1e-6
+
+
+def source_digest() -> str:
+    """Return a short hash of the ltlplan modules ``plan`` imports, to tell whether they
+    changed mid-run (the package is edited while benchmarks run)."""
+    import hashlib
+
+    import ltlplan.main  # noqa: F401 - loads the modules plan uses
+
+    h = hashlib.sha256()
+    for name in sorted(m for m in sys.modules if m.split(".")[0] == "ltlplan"):
+        f = getattr(sys.modules[name], "__file__", None)
+        if f:
+            h.update(Path(f).read_bytes())
+    return h.hexdigest()[:12]
+
+
+def _child_env() -> dict:
+    env = dict(os.environ)
+    # one core: the machine is shared, and neither side is multithreaded by design
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        env[var] = "1"
+    return env
+
+
+PHASES = ("load_workspace", "build_grid", "build_product", "optimal_lasso", "run_waypoints")
+
+
+def _instrument(main_module) -> dict:
+    """Wrap the stages ``plan`` calls (by their names in ltlplan.main) with timers.
+
+    Nothing in ltlplan is changed: only this process's references are wrapped. The result
+    maps each stage to its accumulated seconds.
+    """
+    spent = dict.fromkeys(PHASES, 0.0)
+
+    def timed(name, fn):
+        def wrapper(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[name] += time.perf_counter() - t
+        return wrapper
+
+    for name in PHASES:
+        if hasattr(main_module, name):
+            setattr(main_module, name, timed(name, getattr(main_module, name)))
+    return spent
+
+
+def _child_ltlplan(path: str, formula: str) -> None:
+    """Run ``plan`` once in this (fresh) process and print a JSON line."""
+    import resource
+
+    import numpy  # noqa: F401 - imported before the baseline reading, as plan needs them
+    import scipy.sparse.csgraph  # noqa: F401
+
+    import ltlplan.main
+    from ltlplan.interfaces import spot as spot_tool
+    from ltlplan.main import plan
+
+    spot_tool._spot()  # import spot and buddy now, not inside the timed call
+    spent = _instrument(ltlplan.main)
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    t0 = time.perf_counter()
+    r = plan(path, formula=formula)
+    elapsed = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(json.dumps({
+        "status": "ok",
+        "classification": r.classification,
+        "cost": r.cost,
+        "time_s": elapsed,
+        "timings": r.timings,
+        "phases": spent,
+        "product": r.product,
+        "grid": r.grid,
+        "prefix_len": len(r.prefix),
+        "suffix_len": len(r.suffix),
+        "waypoints": len(r.waypoints),
+        "peak_mib": peak - rss0,
+        "base_mib": rss0,
+    }))
+
+
+def _run_json(cmd: list[str], timeout: float) -> dict:
+    try:
+        proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=timeout,
+                              env=_child_env())
+    except subprocess.TimeoutExpired:
+        return {"status": "timeout", "cost": None}
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    if not lines:
+        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"status": f"error (rc {proc.returncode}): {tail}", "cost": None}
+    return json.loads(lines[-1])
+
+
+def run_ltlplan(path: Path, formula: str, repeat: int, timeout: float) -> dict:
+    """Return the best of up to ``repeat`` fresh-process runs (fewer when a run is slow)."""
+    runs = []
+    for _ in range(max(1, repeat)):
+        out = _run_json([sys.executable, __file__, "--child-ltlplan", str(path), formula],
+                        timeout)
+        if out["status"] != "ok":
+            return out
+        runs.append(out)
+        if out["time_s"] > 20.0:
+            break
+    best = min(runs, key=lambda r: r["time_s"])
+    best["peak_mib"] = max(r["peak_mib"] for r in runs)
+    best["runs"] = len(runs)
+    return best
+
+
+def run_baseline(path: Path, formula: str, budget: float, max_gib: float,
+                 shortcut: bool = True) -> dict:
+    cmd = [sys.executable, str(HERE / "baseline_networkx.py"), str(path), formula, "--json",
+           "--budget", str(budget), "--max-rss-gib", str(max_gib)]
+    if not shortcut:
+        cmd.append("--no-shortcut")
+    # the budget is checked inside; one networkx Dijkstra cannot be interrupted, so the hard
+    # limit leaves room for imports and one overrun
+    return _run_json(cmd, timeout=budget + 60.0)
+
+
+def _fmt(v, spec: str) -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def _row(n, name, lt, bl) -> list[str]:
+    lt_ok = lt.get("status") == "ok"
+    bl_ok = bl is not None and bl.get("status") == "ok"
+    speed = agree = None
+    if lt_ok and bl_ok:
+        speed = bl["time_s"] / lt["time_s"]
+        if lt["cost"] is None or bl["cost"] is None:
+            agree = "yes" if lt["cost"] is None and bl["cost"] is None else "NO"
+        else:
+            agree = "yes" if abs(lt["cost"] - bl["cost"]) <= COST_TOL else (
+                f"NO ({lt['cost']:.6f} vs {bl['cost']:.6f})")
+    if bl is None:
+        bl_time, bl_mem = "skipped", "-"
+    elif bl_ok:
+        bl_time, bl_mem = f"{bl['time_s']:.2f}", f"{bl['peak_mib']:.0f}"
+    else:
+        bl_time, bl_mem = bl["status"], "-"
+    return [
+        str(n), name,
+        f"{lt['time_s']:.3f}" if lt_ok else lt["status"],
+        f"{lt['peak_mib']:.0f}" if lt_ok else "-",
+        bl_time, bl_mem,
+        f"{speed:.0f}x" if speed is not None else "-",
+        agree or "-",
+        _fmt(lt.get("cost"), ".4f"),
+        str(lt.get("product", {}).get("states", "-")),
+        str(lt.get("product", {}).get("cycle_searches", "-")),
+    ]
+
+
+HEADER = ["N", "formula", "ltlplan s", "ltlplan MiB", "baseline s", "baseline MiB",
+          "speed-up", "costs agree", "cost", "product states", "cycle searches"]
+
+
+def print_table(rows: list[list[str]]) -> None:
+    widths = [max(len(HEADER[k]), *(len(r[k]) for r in rows)) for k in range(len(HEADER))]
+    line = "  ".join(h.rjust(w) if k != 1 else h.ljust(w)
+                     for k, (h, w) in enumerate(zip(HEADER, widths)))
+    print(line)
+    print("-" * len(line))
+    for r in rows:
+        print("  ".join(c.rjust(w) if k != 1 else c.ljust(w)
+                        for k, (c, w) in enumerate(zip(r, widths))))
+
+
+def print_breakdown(results: dict) -> None:
+    """Print where each ltlplan run's time went, by stage (seconds)."""
+    head = ["N", "formula", "total", "load", "translate", "grid+labels", "product", "lasso",
+            "waypoints", "other"]
+    rows = []
+    for (n, name), (lt, _) in results.items():
+        if lt.get("status") != "ok" or "phases" not in lt:
+            continue
+        ph = lt["phases"]
+        tr = lt["timings"].get("translate", 0.0)
+        other = lt["time_s"] - tr - sum(ph.values())
+        vals = [lt["time_s"], ph["load_workspace"], tr, ph["build_grid"], ph["build_product"],
+                ph["optimal_lasso"], ph["run_waypoints"], other]
+        rows.append([str(n), name] + [f"{v:.3f}" for v in vals])
+    if not rows:
+        return
+    widths = [max(len(head[k]), *(len(r[k]) for r in rows)) for k in range(len(head))]
+    print("ltlplan time by stage (s; grid+labels = build_grid, lasso = optimal_lasso):")
+    for r in [head] + rows:
+        print("  ".join(c.ljust(w) if k == 1 else c.rjust(w)
+                        for k, (c, w) in enumerate(zip(r, widths))))
+
+
+def targets(results: dict, names: list[str]) -> list[str]:
+    out = []
+    for name in names:
+        lt = results.get((TARGET_N, name), (None, None))[0]
+        if lt is None or lt.get("status") != "ok":
+            why = "not run" if lt is None else lt["status"]
+            out.append(f"N={TARGET_N} {name}: time < {TARGET_TIME_S:g} s and memory < "
+                       f"{TARGET_MEM_MIB / 1024:g} GiB: NOT MEASURED ({why})")
+            continue
+        t, m = lt["time_s"], lt["peak_mib"]
+        out.append(f"N={TARGET_N} {name}: time {t:.2f} s < {TARGET_TIME_S:g} s: "
+                   f"{'met' if t < TARGET_TIME_S else 'MISSED'}")
+        out.append(f"N={TARGET_N} {name}: peak {m:.0f} MiB < {TARGET_MEM_MIB:.0f} MiB: "
+                   f"{'met' if m < TARGET_MEM_MIB else 'MISSED'} (absolute RSS "
+                   f"{m + lt['base_mib']:.0f} MiB)")
+    for name in names:
+        both = [(n, lt, bl) for (n, f), (lt, bl) in sorted(results.items())
+                if f == name and lt.get("status") == "ok" and bl is not None
+                and bl.get("status") == "ok"]
+        if not both:
+            out.append(f"speed-up {name}: NOT MEASURED (the baseline was skipped or finished nowhere)")
+            continue
+        n, lt, bl = both[-1]
+        s = bl["time_s"] / lt["time_s"]
+        out.append(f"speed-up {name} at N={n} (largest N both finish): {s:.0f}x >= "
+                   f"{TARGET_SPEEDUP:g}x: {'met' if s >= TARGET_SPEEDUP else 'MISSED'}")
+        if "phases" in lt:  # for diagnosis only: the target counts the whole of plan
+            core = lt["time_s"] - lt["phases"]["run_waypoints"]
+            out.append(f"    (for diagnosis: {bl['time_s'] / core:.0f}x if plan's waypoint "
+                       f"simplification, {lt['phases']['run_waypoints']:.2f} s, is left out)")
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="ltlplan scale benchmark")
+    ap.add_argument("--max-n", type=int, default=max(SIZES))
+    ap.add_argument("--skip-baseline", action="store_true")
+    ap.add_argument("--formulas", nargs="+", choices=list(FORMULAS), default=list(FORMULAS))
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="ltlplan runs per cell, best time kept (1 once a run exceeds 20 s)")
+    ap.add_argument("--budget", type=float, default=120.0, help="baseline seconds per run")
+    ap.add_argument("--baseline-max-gib", type=float, default=8.0,
+                    help="stop the baseline once its RSS passes this (the machine is shared)")
+    ap.add_argument("--baseline-no-shortcut", action="store_true",
+                    help="baseline: a Dijkstra from every accepting state, even those with a "
+                         "free hover loop (P_MAS_TG, and the default, take the loop at once)")
+    ap.add_argument("--ltlplan-timeout", type=float, default=1800.0,
+                    help="hard limit on one ltlplan run, seconds")
+    ap.add_argument("--json-out", type=Path, help="also write the raw results here")
+    ap.add_argument("--child-ltlplan", nargs=2, metavar=("PATH", "FORMULA"),
+                    help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child_ltlplan:
+        _child_ltlplan(*args.child_ltlplan)
+        return 0
+
+    sizes = [n for n in SIZES if n <= args.max_n]
+    missing = [n for n in sizes if not (INSTANCES / f"grid_{n}.yaml").exists()]
+    if missing:
+        print(f"missing instances {missing}: run python bench/make_instances.py",
+              file=sys.stderr)
+        return 1
+    print("memory: peak RSS (getrusage ru_maxrss) of a fresh subprocess minus its RSS after "
+          "imports; time: in-process wall time of the call (ltlplan: best of "
+          f"{args.repeat}); baseline budget {args.budget:g} s and "
+          f"{args.baseline_max_gib:g} GiB"
+          + (", baseline without the hover-loop shortcut" if args.baseline_no_shortcut else ""),
+          flush=True)
+    digest = source_digest()
+    print(f"ltlplan sources: {digest}", flush=True)
+    results: dict = {}
+    baseline_stopped = {name: None for name in args.formulas}
+    t_start = time.perf_counter()
+    for n in sizes:
+        path = INSTANCES / f"grid_{n}.yaml"
+        for name in args.formulas:
+            formula = FORMULAS[name]
+            lt = run_ltlplan(path, formula, args.repeat, args.ltlplan_timeout)
+            bl = None
+            if not args.skip_baseline and baseline_stopped[name] is None:
+                bl = run_baseline(path, formula, args.budget, args.baseline_max_gib,
+                                  shortcut=not args.baseline_no_shortcut)
+                if bl.get("status") != "ok":
+                    baseline_stopped[name] = n
+            results[(n, name)] = (lt, bl)
+            print(f"[{time.perf_counter() - t_start:7.1f} s] N={n} {name}: ltlplan "
+                  f"{lt.get('status')} {_fmt(lt.get('time_s'), '.3f')} s, baseline "
+                  f"{'skipped' if bl is None else bl.get('status')} "
+                  f"{_fmt(None if bl is None else bl.get('time_s'), '.2f')} s",
+                  file=sys.stderr, flush=True)
+    print()
+    print_table([_row(n, name, lt, bl) for (n, name), (lt, bl) in results.items()])
+    print()
+    print_breakdown(results)
+    print()
+    for name in args.formulas:
+        print(f"{name}: {FORMULAS[name]}")
+    for name, n in baseline_stopped.items():
+        if n is not None:
+            print(f"baseline {name}: stopped at N={n}; larger N skipped")
+    if source_digest() != digest:
+        print(f"WARNING: ltlplan's sources changed during the run ({digest} -> "
+              f"{source_digest()}): rows measure different code")
+    print()
+    print("targets:")
+    for line in targets(results, args.formulas):
+        print("  " + line)
+    if args.json_out:
+        args.json_out.write_text(json.dumps(
+            [{"n": n, "formula": name, "ltlplan": lt, "baseline": bl}
+             for (n, name), (lt, bl) in results.items()], indent=1), encoding="utf-8")
+    bad = [k for k, (lt, bl) in results.items() if lt.get("status") == "ok" and bl
+           and bl.get("status") == "ok" and not _agree(lt["cost"], bl["cost"])]
+    return 1 if bad else 0
+
+
+def _agree(a, b) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return math.isclose(a, b, rel_tol=0.0, abs_tol=COST_TOL)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
