@@ -128,7 +128,7 @@ def optimal_lasso(product: Product, alpha: float = 1.0) -> tuple[Lasso | None, S
             total = dist[a] + alpha * cycle_cost
             if best is None or total < best[0]:
                 best = (float(total), a, cycle, cycle_cost)
-    stats = SearchStats(int(reachable.sum()), len(candidates), searches)
+    stats = SearchStats(int(reachable.sum()), reachable_accepting, searches)
     if best is None:
         return None, stats
     _, a, cycle, cycle_cost = best
