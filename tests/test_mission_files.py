@@ -101,15 +101,8 @@ class _Mavsdk:
         from mavsdk.plugins.mission_raw.mission_raw import MissionRaw
         from pymavlink.dialects.v20 import common as mavlink2
 
-        self.errors: list[str] = []
-
-        def on_log(level, message, file, line):
-            if level >= mavsdk.LogLevel.WARN:
-                self.errors.append(message)
-            return True  # keep the test output quiet
-
-        mavsdk.log_subscribe(on_log)
-        self._log_unsubscribe = mavsdk.log_unsubscribe
+        # no mavsdk.log_subscribe: its ctypes callback, called from MAVSDK's own threads,
+        # crashed the interpreter in a fresh environment
         self.config = mavsdk.Configuration.create_with_component_type(
             mavsdk.ComponentType.GROUND_STATION
         )
@@ -132,16 +125,14 @@ class _Mavsdk:
         self.system = None
         self.mavsdk.destroy()
         self.config.destroy()
-        self._log_unsubscribe()
 
     def call(self, name: str, arg):
         from mavsdk.plugins.mission_raw.mission_raw import MissionRawError
 
-        self.errors.clear()
         try:
             return getattr(self.mission, name)(arg).mission_items
         except MissionRawError as err:
-            pytest.fail(f"MAVSDK {name} refused the file: {err}; log: {self.errors}")
+            pytest.fail(f"MAVSDK {name} refused the file: {err}")
 
 
 @pytest.fixture(scope="module")
