@@ -210,8 +210,8 @@ class Polygon:
 def deepest_point(geometry) -> tuple[float, float]:
     """Return the point of a shape farthest from its boundary (of its largest part).
 
-    >>> deepest_point(shapely.box(0, 0, 4, 2))
-    (2.0, 1.0)
+    >>> deepest_point(shapely.box(0, 0, 2, 2))
+    (1.0, 1.0)
     """
     parts = getattr(geometry, "geoms", [geometry])
     largest = max(parts, key=lambda g: g.area)

@@ -222,7 +222,7 @@ def test_fast_certified(n, m, count, seed):
     assert_certified(res, x0, A, b, w, status, xstar)
 
 
-def test_large_batch_is_chunked_and_exact(monkeypatch):
+def test_large_batch_is_exact_item_by_item():
     rng = np.random.default_rng(5)
     B, m, n = 10_000, 12, 3
     A = rng.normal(size=(B, m, n))
@@ -238,12 +238,11 @@ def test_large_batch_is_chunked_and_exact(monkeypatch):
         assert primal < 1e-9 and stat < 1e-7
     for i in sample[~res.feasible[sample]][:40]:
         assert linprog_says_infeasible(A[i], b[i])
-    # Tiny chunks (one item each) must give bit-identical answers.
-    monkeypatch.setattr(qp, "_CHUNK_ELEMS", 1)
-    head = slice(0, 100)
-    small = solve_qp_batch(x0[head], A[head], b[head])
-    assert np.array_equal(small.feasible, res.feasible[head])
-    assert np.array_equal(small.x, res.x[head], equal_nan=True)
+    # An item's answer does not depend on the batch it is solved in: bit-identical alone.
+    for i in range(100):
+        one = solve_qp_batch(x0[i : i + 1], A[i : i + 1], b[i : i + 1])
+        assert one.feasible[0] == res.feasible[i]
+        assert np.array_equal(one.x[0], res.x[i], equal_nan=True)
 
 
 @pytest.mark.parametrize("scale", [1e-3, 1e3, 1e6])
@@ -359,6 +358,69 @@ def test_bad_arguments():
         solve_qp_batch(x0, A, b, tol=-1.0)
     with pytest.raises(ValueError, match="n <= 3"):
         solve_qp_batch(np.zeros((1, 4)), np.zeros((1, 2, 4)), np.ones((1, 2)))
+
+
+def test_cvxpy_backend_retries_a_stalled_clarabel(monkeypatch):
+    """Clarabel can stop at its iteration limit at the tight gaps, even on a QP whose x0 is
+    feasible; the reference backend then solves again at Clarabel's defaults."""
+    import cvxpy as cp
+
+    x0, A, b = [[3.0, 5.0], [0.2, -0.3]], [BOX, BOX], [[1, 1, 1, 1], [1, 1, 1, 1]]
+    solve_qp_batch(x0, A, b, backend="cvxpy")  # build the problem of this shape
+    prob = qp._cvxpy_problem(4, 2)[0]
+    real = prob.solve
+    tight_calls = []
+
+    def stalling(*args, **kwargs):
+        out = real(*args, **kwargs)
+        if kwargs.get("tol_gap_abs") is not None:
+            tight_calls.append(1)
+            prob._status = cp.USER_LIMIT
+        return out
+
+    monkeypatch.setattr(prob, "solve", stalling)
+    res = solve_qp_batch(x0, A, b, backend="cvxpy")
+    assert len(tight_calls) == 2 and res.feasible.all()
+    np.testing.assert_allclose(res.x, [[1.0, 1.0], [0.2, -0.3]], atol=1e-7)
+
+
+def test_cvxpy_backend_answers_a_feasible_target_on_a_face():
+    """A CBF-QP of the substation site whose x0 (the CPFF velocity, scaled onto the box
+    face v = v_max) satisfies every row: Clarabel stops at its iteration limit on it, far
+    from x0; the answer is x0 itself."""
+    x0 = [1.00698595849638, -0.00288734906613053]
+    A = [[0.9933916008165654, 0.11477424548696227], [-0.9933916008165654, -0.11477424548696227],
+         [-0.11477424548696227, 0.9933916008165654], [0.11477424548696227, -0.9933916008165654],
+         [-0.7729678565664359, -0.6344451849569746], [0.9862039121378184, -0.1655350225301644],
+         [0.6753111235363891, 0.7375329731124024], [-0.0, -1.0]]
+    b = [1.0, 1.0, 0.4, 0.4, 2.142914335936138, 14.58669900038996, 6.529815838196535,
+         1.037063348363148]
+    for backend in BACKENDS:
+        res = solve_qp_batch([x0], [A], [b], backend=backend)
+        assert res.feasible[0]
+        np.testing.assert_allclose(res.x[0], x0, rtol=0, atol=1e-9)
+
+
+def test_cvxpy_backend_never_guesses_when_clarabel_stalls(monkeypatch):
+    """With Clarabel stalling on every attempt, a feasible x0 is returned and anything else
+    is an error."""
+    import cvxpy as cp
+
+    A, b = [[[1.0, 0.0], [0.0, 1.0]]], [[1.0, 1.0]]
+    solve_qp_batch([[0.0, 0.0]], A, b, backend="cvxpy")  # build the problem of this shape
+    prob = qp._cvxpy_problem(2, 2)[0]
+    real = prob.solve
+
+    def stalling(*args, **kwargs):
+        out = real(*args, **kwargs)
+        prob._status = cp.USER_LIMIT
+        return out
+
+    monkeypatch.setattr(prob, "solve", stalling)
+    res = solve_qp_batch([[0.5, 1.0]], A, b, backend="cvxpy")  # on the face y = 1
+    assert res.feasible[0] and res.x[0].tolist() == [0.5, 1.0]
+    with pytest.raises(RuntimeError, match="user_limit"):
+        solve_qp_batch([[3.0, 0.0]], A, b, backend="cvxpy")
 
 
 def test_cvxpy_backend_handles_more_variables():

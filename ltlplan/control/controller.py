@@ -3,20 +3,31 @@ and the fallback chain, evaluated for a batch of unicycles at once.
 
 Everything is posed on the look-ahead point q = p + l [cos theta, sin theta], whose velocity
 mu = J(theta) [v, omega] is fully actuated for l > 0 (a barrier on p alone never sees omega).
+
+The law itself is compiled (:func:`ltlplan.control.kernels.law`, one rollout at a time) and
+shared by both QP backends: with ``backend="fast"`` the compiled exact solver answers its
+QPs in place; with ``backend="cvxpy"`` the law stops at each QP, hands its rows out as a
+request, and :func:`answer_requests` solves them with cvxpy before the law is run again.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
+from itertools import pairwise
 
 import numpy as np
 
-from ltlplan.control.qp import max_min_rate_batch, solve_qp_batch
+from ltlplan.control import kernels as kn
+from ltlplan.control.qp import BACKENDS, solve_qp_batch
 from ltlplan.geometry import Obstacle
 from ltlplan.workspace import Controller, Vehicle
 
 NOMINAL, RELAXED, HOLD, FALLBACK = "nominal", "relaxed", "hold", "fallback"
 MODES = (NOMINAL, RELAXED, HOLD, FALLBACK)
+
+#: Feasibility tolerance of every QP of the law (``solve_qp_batch``'s default).
+QP_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -54,30 +65,46 @@ def lookahead_points(states: np.ndarray, lookahead: float) -> np.ndarray:
     return states[:, :2] + lookahead * np.stack([np.cos(states[:, 2]), np.sin(states[:, 2])], 1)
 
 
+def obstacle_arrays(obstacles: tuple[Obstacle, ...]) -> tuple[np.ndarray, ...]:
+    """The obstacles as the kernels take them: (seg, optr, opoint, obs).
+
+    ``seg`` (S, 4) holds segments (ax, ay, bx, by), obstacle j owning
+    ``seg[optr[j]:optr[j + 1]]``; a point obstacle (``opoint[j]``) is one degenerate segment.
+    ``obs`` (K, 3) is (safety radius, radius never given up, 1.0 if the safety barrier may
+    take slack).
+    """
+    seg, optr, opoint, obs = [], [0], [], []
+    for ob in obstacles:
+        core = [tuple(map(float, p)) for p in ob.core]
+        if len(core) == 1:
+            seg.append(core[0] + core[0])
+        else:
+            seg.extend(a + b for a, b in pairwise(core))
+        optr.append(len(seg))
+        opoint.append(len(core) == 1)
+        hard = ob.keep_out(relaxed=True)
+        obs.append((ob.safety_radius, hard, 1.0 if hard < ob.safety_radius else 0.0))
+    return (np.array(seg, dtype=float).reshape(-1, 4), np.array(optr, dtype=np.int64),
+            np.array(opoint, dtype=np.bool_), np.array(obs, dtype=float).reshape(-1, 3))
+
+
 def barriers(obstacles: tuple[Obstacle, ...], q: np.ndarray, lookahead: float) -> Barriers:
     """Return the barrier values and gradients of every obstacle at the points ``q``."""
-    count = len(obstacles)
-    points = [k for k, ob in enumerate(obstacles) if len(ob.core) == 1]
-    dist = np.empty((len(q), count))
-    normal = np.empty((len(q), count, 2))
-    if points:
-        # all point obstacles at once: the per-step cost must not grow with Python calls
-        centers = np.array([obstacles[k].core[0] for k in points])
-        diff = q[:, None, :] - centers[None]
-        d = np.sqrt(np.einsum("bkc,bkc->bk", diff, diff))
-        dist[:, points] = d
-        normal[:, points] = np.where(
-            d[..., None] > 0, diff / np.where(d > 0, d, 1.0)[..., None], np.array([1.0, 0.0])
-        )
-    for k, ob in enumerate(obstacles):
-        if len(ob.core) > 1:
-            dist[:, k], normal[:, k] = ob.distance_and_normal(q)
-    safety = np.array([ob.safety_radius for ob in obstacles])
-    hard = np.array([ob.keep_out(relaxed=True) for ob in obstacles])
-    return Barriers(
-        dist=dist, normal=normal, h_safe=dist - (safety + lookahead),
-        h_hard=dist - (hard + lookahead), soft=hard < safety,
-    )
+    q = np.ascontiguousarray(q, dtype=float).reshape(-1, 2)
+    geo = obstacle_arrays(tuple(obstacles))
+    count, K = len(q), len(obstacles)
+    dist, hs, hh = np.empty((count, K)), np.empty((count, K)), np.empty((count, K))
+    normal = np.empty((count, K, 2))
+    kn.barriers_batch(q, *geo, float(lookahead), dist, normal, hs, hh)
+    return Barriers(dist=dist, normal=normal, h_safe=hs, h_hard=hh, soft=geo[3][:, 2] > 0)
+
+
+def request_arrays(count: int, rows: int) -> tuple[np.ndarray, ...]:
+    """Empty tapes and request slots of ``count`` items whose QPs have up to ``rows`` rows:
+    (tape_ok, tape_x, req_kind, req_m, req_A, req_b, req_x0)."""
+    return (np.full((count, 2), -1, dtype=np.int8), np.zeros((count, 2, 3)),
+            np.zeros(count, dtype=np.int8), np.zeros(count, dtype=np.int64),
+            np.zeros((count, rows, 3)), np.zeros((count, rows)), np.zeros((count, 3)))
 
 
 @dataclass(frozen=True)
@@ -104,91 +131,33 @@ class ControlLaw:
         """The barrier value below which the CBF constraint can bind: (mu_max + rho) / alpha."""
         return (self.mu_max + self.params.rho) / self.params.alpha
 
-    def potential_velocity(self, q, target, bars: Barriers | None) -> np.ndarray:
-        """Return -grad U at ``q``: attraction (k/2)||q - target||^2 plus the repulsion of
-        obstacles within ``influence`` of their safety radius."""
-        p = self.params
-        mu = -p.k_attr * (q - target)
-        if bars is not None and len(self.obstacles):
-            safety = np.array([ob.safety_radius for ob in self.obstacles])
-            d_infl = safety + p.influence
-            d = np.maximum(bars.dist, 1e-9)
-            gain = np.where(d <= d_infl, p.eta * (1.0 / d - 1.0 / d_infl) / d**2, 0.0)
-            mu = mu + np.einsum("bk,bkc->bc", gain, bars.normal)
-        return mu
+    @cached_property
+    def geometry(self) -> tuple[np.ndarray, ...]:
+        """The obstacles as arrays, see :func:`obstacle_arrays`."""
+        return obstacle_arrays(tuple(self.obstacles))
 
-    def clip_to_box(self, mu: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """Scale each point velocity so that its (v, omega) fits the input bounds."""
-        v, omega = self.to_inputs(mu, theta)
-        veh = self.vehicle
-        scale = np.minimum.reduce([
-            np.ones(len(mu)),
-            veh.v_max / np.maximum(np.abs(v), 1e-300),
-            veh.omega_max / np.maximum(np.abs(omega), 1e-300),
-        ])
-        return mu * scale[:, None]
+    @property
+    def max_rows(self) -> int:
+        """The most rows a QP of the law has (the relaxed one)."""
+        K = len(self.obstacles)
+        return 4 + K + int(self.geometry[3][:, 2].sum()) + 1
 
-    def to_inputs(self, mu: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return (v, omega) = J(theta)^-1 mu."""
-        c, s = np.cos(theta), np.sin(theta)
-        v = c * mu[:, 0] + s * mu[:, 1]
-        omega = (-s * mu[:, 0] + c * mu[:, 1]) / self.vehicle.lookahead
-        return v, omega
-
-    def _box_rows(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        c, s = np.cos(theta), np.sin(theta)
-        veh = self.vehicle
-        rows = np.empty((len(theta), 4, 2))
-        rows[:, 0, 0], rows[:, 0, 1] = c, s
-        rows[:, 1, 0], rows[:, 1, 1] = -c, -s
-        rows[:, 2, 0], rows[:, 2, 1] = -s, c
-        rows[:, 3, 0], rows[:, 3, 1] = s, -c
-        lw = veh.lookahead * veh.omega_max
-        rhs = np.broadcast_to(np.array([veh.v_max, veh.v_max, lw, lw]), (len(theta), 4))
-        return rows, rhs
-
-    def _hard_qp(self, mu_nom, theta, bars: Barriers, sel):
-        p = self.params
-        box_a, box_b = self._box_rows(theta[sel])
-        bar_a = -bars.normal[sel]
-        bar_b = p.alpha * bars.h_safe[sel] - p.rho
-        A = np.concatenate([box_a, bar_a], 1)
-        b = np.concatenate([box_b, bar_b], 1)
-        return solve_qp_batch(mu_nom[sel], A, b, backend=self.backend)
-
-    def _relaxed_qp(self, mu_nom, theta, bars: Barriers, sel):
-        p = self.params
-        n_sel = int(sel.sum())
-        box_a, box_b = self._box_rows(theta[sel])
-        box_a = np.concatenate([box_a, np.zeros((n_sel, 4, 1))], 2)
-        hard_a = np.concatenate([-bars.normal[sel], np.zeros((n_sel, len(self.obstacles), 1))], 2)
-        hard_b = p.alpha * bars.h_hard[sel] - p.rho
-        soft_idx = np.flatnonzero(bars.soft)
-        soft_a = np.concatenate(
-            [-bars.normal[sel][:, soft_idx], -np.ones((n_sel, len(soft_idx), 1))], 2
-        )
-        soft_b = p.alpha * bars.h_safe[sel][:, soft_idx] - p.rho
-        eps_a = np.broadcast_to(np.array([[[0.0, 0.0, -1.0]]]), (n_sel, 1, 3))
-        A = np.concatenate([box_a, hard_a, soft_a, eps_a], 1)
-        b = np.concatenate([box_b, hard_b, soft_b, np.zeros((n_sel, 1))], 1)
-        x0 = np.concatenate([mu_nom[sel], np.zeros((n_sel, 1))], 1)
-        res = solve_qp_batch(x0, A, b, weights=[p.k1, p.k1, p.k2], backend=self.backend)
-        return res.x[:, :2], res.feasible
-
-    def _max_min_rate(self, theta, bars: Barriers, sel) -> np.ndarray:
-        """The input in the box that maximises the least hard-barrier margin, as mu."""
-        c, s = np.cos(theta[sel]), np.sin(theta[sel])
-        veh = self.vehicle
-        n = bars.normal[sel]
-        # n . J u with J = [[c, -l s], [s, l c]]
-        a_v = n[..., 0] * c[:, None] + n[..., 1] * s[:, None]
-        a_w = veh.lookahead * (-n[..., 0] * s[:, None] + n[..., 1] * c[:, None])
-        A_rate = np.stack([a_v, a_w], 2)
-        c_rate = self.params.alpha * bars.h_hard[sel]
-        u = max_min_rate_batch(A_rate, c_rate, [-veh.v_max, -veh.omega_max],
-                               [veh.v_max, veh.omega_max])
-        return np.stack([c * u[:, 0] - veh.lookahead * s * u[:, 1],
-                         s * u[:, 0] + veh.lookahead * c * u[:, 1]], 1)
+    def parameters(self) -> tuple[np.ndarray, np.ndarray]:
+        """The law's part of the kernels' (fp, ip) parameter vectors; the rest is zero."""
+        if self.backend not in BACKENDS:
+            raise ValueError(f"unknown QP backend {self.backend!r}; known backends: "
+                             f"{', '.join(BACKENDS)}")
+        veh, p = self.vehicle, self.params
+        fp = np.zeros(kn.N_FP)
+        ip = np.zeros(kn.N_IP, dtype=np.int64)
+        fp[kn.P_LOOK], fp[kn.P_VMAX], fp[kn.P_WMAX] = veh.lookahead, veh.v_max, veh.omega_max
+        fp[kn.P_ALPHA], fp[kn.P_RHO], fp[kn.P_KATTR] = p.alpha, p.rho, p.k_attr
+        fp[kn.P_ETA], fp[kn.P_INFL], fp[kn.P_K1], fp[kn.P_K2] = p.eta, p.influence, p.k1, p.k2
+        fp[kn.P_ACT], fp[kn.P_QPTOL] = self.activation, QP_TOL
+        ip[kn.I_MODE] = MODES.index(self.mode) if self.mode in MODES else kn.M_NOMINAL
+        ip[kn.I_SMOOTH] = p.blend == "smooth"
+        ip[kn.I_EXT] = self.backend == "cvxpy"
+        return fp, ip
 
     def inputs(self, states: np.ndarray, target: np.ndarray, perturb: np.ndarray | None = None
                ) -> Inputs:
@@ -196,52 +165,46 @@ class ControlLaw:
 
         ``perturb`` (B, 2) is added to the potential-field velocity (the stall escape).
         """
-        veh, p = self.vehicle, self.params
-        theta = states[:, 2]
-        q = lookahead_points(states, veh.lookahead)
+        states = np.ascontiguousarray(states, dtype=float).reshape(-1, 3)
         count = len(states)
-        bars = barriers(self.obstacles, q, veh.lookahead) if self.obstacles else None
-        mu_nom = self.potential_velocity(q, target, bars)
-        if perturb is not None:
-            mu_nom = mu_nom + perturb
-        mu_nom = self.clip_to_box(mu_nom, theta)
-        lam = np.zeros(count)
-        relaxed = np.zeros(count, dtype=bool)
-        fallback = np.zeros(count, dtype=bool)
-        mu = mu_nom.copy()
-        if bars is not None:
-            h_min = bars.h_safe.min(axis=1)
-            a = self.activation
-            if p.blend == "smooth":
-                lam = np.clip((2.0 * a - h_min) / a, 0.0, 1.0)
-            else:
-                lam = (h_min < a).astype(float)
-            active = lam > 0
-            if active.any():
-                mu_qp = np.full((count, 2), np.nan)
-                todo = active.copy()
-                if self.mode != RELAXED:
-                    res = self._hard_qp(mu_nom, theta, bars, todo)
-                    mu_qp[todo] = res.x
-                    failed = np.zeros(count, dtype=bool)
-                    failed[todo] = ~res.feasible
-                    fallback |= failed
-                    todo = failed
-                if todo.any():
-                    x, ok = self._relaxed_qp(mu_nom, theta, bars, todo)
-                    mu_qp[todo] = x
-                    got = np.zeros(count, dtype=bool)
-                    got[todo] = ok
-                    relaxed |= got
-                    failed = np.zeros(count, dtype=bool)
-                    failed[todo] = ~ok
-                    todo = failed
-                if todo.any():
-                    fallback |= todo
-                    mu_qp[todo] = self._max_min_rate(theta, bars, todo)
-                mu[active] = lam[active, None] * mu_qp[active] + (
-                    1.0 - lam[active, None]) * mu_nom[active]
-        v, omega = self.to_inputs(mu, theta)
-        v = np.clip(v, -veh.v_max, veh.v_max)
-        omega = np.clip(omega, -veh.omega_max, veh.omega_max)
-        return Inputs(v=v, omega=omega, lam=lam, relaxed=relaxed, fallback=fallback)
+        target = np.ascontiguousarray(np.broadcast_to(target, (count, 2)), dtype=float)
+        perturb = (np.zeros((count, 2)) if perturb is None
+                   else np.ascontiguousarray(np.broadcast_to(perturb, (count, 2)), dtype=float))
+        fp, ip = self.parameters()
+        io = request_arrays(count, self.max_rows)
+        out = np.empty((count, 5))
+        status = np.full(count, kn.PENDING, dtype=np.int64)
+        while True:
+            kn.law_batch(states, target, perturb, fp, ip, self.geometry, io, out, status)
+            pending = np.flatnonzero(status == kn.PENDING)
+            if not pending.size:
+                break
+            answer_requests(self, pending, io)
+        return Inputs(v=out[:, 0].copy(), omega=out[:, 1].copy(), lam=out[:, 2].copy(),
+                      relaxed=out[:, 3] != 0, fallback=out[:, 4] != 0)
+
+
+def answer_requests(law: ControlLaw, ids: np.ndarray, io: tuple[np.ndarray, ...],
+                    regions=None, region_io: tuple[np.ndarray, ...] | None = None) -> None:
+    """Answer the requests of the items ``ids`` into their tapes.
+
+    ``io`` = (tape_ok, tape_x, req_kind, req_m, req_A, req_b, req_x0): QPs are solved with
+    ``law.backend`` through :func:`solve_qp_batch`, as a batch per kind. ``region_io`` =
+    (poly_ans, req_reg, req_pt): region questions are answered by ``regions[r].contains``.
+    """
+    tape_ok, tape_x, req_kind, req_m, req_A, req_b, req_x0 = io
+    kinds = req_kind[ids]
+    p = law.params
+    for kind, n, weights in ((kn.REQ_HARD, 2, None), (kn.REQ_RELAXED, 3, [p.k1, p.k1, p.k2])):
+        sel = ids[kinds == kind]
+        for m in np.unique(req_m[sel]):
+            group = sel[req_m[sel] == m]
+            res = solve_qp_batch(req_x0[group, :n], req_A[group, :m, :n], req_b[group, :m],
+                                 weights=weights, backend=law.backend, tol=QP_TOL)
+            slot = kind - 1
+            tape_ok[group, slot] = res.feasible
+            tape_x[group, slot, :n] = np.where(res.feasible[:, None], res.x, 0.0)
+    for k in ids[kinds == kn.REQ_REGION]:
+        poly_ans, req_reg, req_pt = region_io
+        r = int(req_reg[k])
+        poly_ans[k, r] = bool(regions[r].contains(req_pt[k:k + 1])[0])

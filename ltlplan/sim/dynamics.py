@@ -22,19 +22,25 @@ def unicycle_step(
     """Return the states (B, 3) after one step of x' = v cos theta + w_x,
     y' = v sin theta + w_y, theta' = omega + w_theta.
 
-    ``noise`` (B, 3) holds standard normal draws; each step adds sigma sqrt(dt) xi.
+    ``noise`` (B, 3) holds standard normal draws; each step adds sigma sqrt(dt) xi. The step
+    is the compiled one the closed loop takes (:func:`ltlplan.control.kernels.unicycle_batch`).
 
     >>> unicycle_step(np.zeros((1, 3)), np.ones(1), np.zeros(1), 0.5, None).tolist()
     [[0.5, 0.0, 0.0]]
     """
-    theta = states[:, 2]
+    from ltlplan.control import kernels
+
+    states = np.ascontiguousarray(states, dtype=float).reshape(-1, 3)
+    count = len(states)
+    noisy = noise is not None and sigma is not None
     out = np.empty_like(states)
-    out[:, 0] = states[:, 0] + v * np.cos(theta) * dt
-    out[:, 1] = states[:, 1] + v * np.sin(theta) * dt
-    out[:, 2] = theta + omega * dt
-    if noise is not None and sigma is not None:
-        out += np.sqrt(dt) * noise * sigma
-    out[:, 2] = wrap_angle(out[:, 2])
+    kernels.unicycle_batch(
+        states, np.ascontiguousarray(np.broadcast_to(v, count), dtype=float),
+        np.ascontiguousarray(np.broadcast_to(omega, count), dtype=float), float(dt),
+        np.ascontiguousarray(noise, dtype=float).reshape(count, 3) if noisy
+        else np.zeros((count, 3)),
+        np.ascontiguousarray(np.broadcast_to(sigma, 3), dtype=float) if noisy else np.zeros(3),
+        noisy, out)
     return out
 
 
@@ -50,6 +56,24 @@ class NoiseStream:
         self._block = block
         self._buf = np.empty((0, count, 3))
         self._pos = 0
+
+    @property
+    def block(self) -> int:
+        """The number of steps drawn at once per generator."""
+        return self._block
+
+    def draw_block(self, rows: np.ndarray) -> np.ndarray:
+        """Return the next ``block`` steps of draws of the rollouts ``rows``: (len(rows),
+        block, 3), advancing only their generators.
+
+        This is an alternative to :meth:`next` (use one or the other on a stream): the
+        closed loop draws a block per rollout still running and skips the finished ones,
+        whose draws no step uses. Rollout k's draws are the same either way.
+        """
+        out = np.empty((len(rows), self._block, 3))
+        for i, k in enumerate(rows):
+            self._gens[k].standard_normal(out=out[i])
+        return out
 
     def next(self) -> np.ndarray:
         """Return the next (B, 3) draws."""

@@ -10,11 +10,20 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from ltlplan.control.controller import FALLBACK, HOLD, NOMINAL, RELAXED, ControlLaw
+from ltlplan.control import kernels as kn
+from ltlplan.control.controller import (
+    FALLBACK,
+    HOLD,
+    NOMINAL,
+    RELAXED,
+    ControlLaw,
+    answer_requests,
+    request_arrays,
+)
 from ltlplan.exceptions import InputError
 from ltlplan.geometry import deepest_point, labels_at
 from ltlplan.main import FEASIBLE, INFEASIBLE, POSSIBLY_FEASIBLE, PlanResult, plan
-from ltlplan.sim.dynamics import NoiseStream, unicycle_step
+from ltlplan.sim.dynamics import NoiseStream
 from ltlplan.sim.trace import goals_in_order, satisfies
 from ltlplan.spec.formula import resolve_spec
 from ltlplan.workspace import Workspace, load_workspace
@@ -83,7 +92,11 @@ def flight_plan(ws: Workspace, result: PlanResult, laps: int = 1) -> FlightPlan:
 
 @dataclass(frozen=True)
 class Rollouts:
-    """The raw outcome of lockstep rollouts: per-step arrays (steps, B, ...) and counters."""
+    """The raw outcome of lockstep rollouts: per-step arrays (steps, B, ...) and counters.
+
+    Rows past a rollout's own end (``alive`` False) repeat its final state and target, with
+    zero v, omega and lambda and the law's mode.
+    """
 
     t: np.ndarray
     states: np.ndarray  # (S, B, 3): the state at the start of each step
@@ -110,6 +123,13 @@ def fly(ws: Workspace, law: ControlLaw, fp: FlightPlan, runs: int = 1, seed: int
 
     Each rollout ends ``hold_time`` after its look-ahead point reaches the last target, or
     at ``t_max``. ``progress`` (if given) is called with the number of steps done.
+
+    The steps run in compiled code (:func:`ltlplan.control.kernels.fly_rollout`), rollout by
+    rollout within blocks of the noise stream's block length, on several threads
+    (:func:`ltlplan.control.kernels.run_rollouts`); the rollouts are independent, so the
+    outcome is that of lockstep stepping whatever the threads. Questions the compiled step
+    leaves open -- QPs for the cvxpy backend, region tests on a polygon's boundary -- are
+    answered here and the step is redone.
     """
     p, veh = ws.controller, ws.vehicle
     dt = p.dt
@@ -119,102 +139,81 @@ def fly(ws: Workspace, law: ControlLaw, fp: FlightPlan, runs: int = 1, seed: int
     sigma = np.asarray(ws.noise.sigma, dtype=float) * noise_scale
     noisy = bool(np.any(sigma > 0))
     stream = NoiseStream(seed, runs) if noisy else None
+    block = stream.block if stream is not None else 512
     n_targets = len(fp.targets)
-    mode_index = MODE_NAMES.index(law.mode)
 
-    x = np.tile(np.asarray(ws.start, dtype=float), (runs, 1))
-    target_idx = np.zeros(runs, dtype=np.int64)
+    # parameters: the law's, then the bookkeeping's
+    fpar, ipar = law.parameters()
+    start = np.asarray(ws.start, dtype=float)
+    fpar[kn.P_DT], fpar[kn.P_TOL] = dt, p.waypoint_tolerance
+    fpar[kn.P_STALL], fpar[kn.P_DELTA] = p.stall_distance, p.delta
+    fpar[kn.P_SQDT] = np.sqrt(dt)
+    fpar[kn.P_SIG0:kn.P_SIG2 + 1] = sigma
+    fpar[kn.P_BAND] = kn.REGION_BAND
+    fpar[kn.P_FLOOK] = veh.lookahead
+    fpar[kn.P_HOLDX] = start[0] + veh.lookahead * np.cos(start[2])
+    fpar[kn.P_HOLDY] = start[1] + veh.lookahead * np.sin(start[2])
+    ipar[kn.I_WINDOW], ipar[kn.I_HOLDSTEPS], ipar[kn.I_NTARGETS] = window, hold_steps, n_targets
+    ipar[kn.I_LAP] = -1 if fp.last_lap_start is None else fp.last_lap_start
+    ipar[kn.I_NENTER] = len(fp.enter)
+    ipar[kn.I_NOISY] = noisy
+
+    # the flight plan: targets, and per target the regions the body must be in to pass it
+    index = {r.name: i for i, r in enumerate(ws.regions)}
+    need = [sorted({index[name] for name in names}) for names in fp.enter]
+    eptr = np.cumsum([0] + [len(n) for n in need]).astype(np.int64)
+    ereg = np.array([r for n in need for r in n], dtype=np.int64)
+    regions = kn.region_arrays(ws.regions)
+    plan_arrays = (np.ascontiguousarray(fp.targets, dtype=float).reshape(-1, 2), eptr, ereg,
+                   *regions)
+
+    int_zeros = [np.zeros(runs, dtype=np.int64) for _ in range(6)]
+    target_idx, since_switch, perturb_left, stalls, relaxed_steps, fallback_steps = int_zeros
+    x = np.tile(start, (runs, 1))
     reached_at = np.full(runs, -1, dtype=np.int64)
-    done = np.zeros(runs, dtype=bool)
     lap_step = np.full(runs, -1, dtype=np.int64)
-    # distances to the current target over the last stall window, as a ring buffer
-    history = np.full((window + 1, runs), np.nan)
-    since_switch = np.zeros(runs, dtype=np.int64)
-    perturb_left = np.zeros(runs, dtype=np.int64)
-    perturb_dir = np.zeros((runs, 2))
-    stalls = np.zeros(runs, dtype=np.int64)
-    relaxed_steps = np.zeros(runs, dtype=np.int64)
-    fallback_steps = np.zeros(runs, dtype=np.int64)
     steps = np.zeros(runs, dtype=np.int64)
-    hold_point = x[:, :2] + veh.lookahead * np.stack([np.cos(x[:, 2]), np.sin(x[:, 2])], 1)
+    done = np.zeros(runs, dtype=bool)
+    # distances to the current target over the last stall window, as a ring buffer
+    history = np.full((runs, window + 1), np.nan)
+    state = (x, target_idx, reached_at, lap_step, since_switch, perturb_left, np.zeros((runs, 2)),
+             stalls, relaxed_steps, fallback_steps, steps, done, history)
+    # recorded rollout-major, handed out as (steps, runs, ...) views
+    rec = (np.empty((runs, max_steps, 3)), np.empty((runs, max_steps)),
+           np.empty((runs, max_steps)), np.empty((runs, max_steps)),
+           np.empty((runs, max_steps), dtype=np.int8), np.empty((runs, max_steps), dtype=bool),
+           np.empty((runs, max_steps), dtype=np.int32))
+    qp_io = request_arrays(runs, law.max_rows)
+    region_io = (np.full((runs, len(ws.regions)), -1, dtype=np.int8),
+                 np.zeros(runs, dtype=np.int64), np.zeros((runs, 2)))
+    noise, noise_row = np.zeros((1, 1, 3)), np.zeros(runs, dtype=np.int64)
 
-    rec_states = np.empty((max_steps, runs, 3))
-    rec_v = np.zeros((max_steps, runs))
-    rec_w = np.zeros((max_steps, runs))
-    rec_lam = np.zeros((max_steps, runs))
-    rec_mode = np.zeros((max_steps, runs), dtype=np.int8)
-    rec_alive = np.zeros((max_steps, runs), dtype=bool)
-    rec_target = np.zeros((max_steps, runs), dtype=np.int32)
-    tol = p.waypoint_tolerance
-    step = 0
-    for step in range(max_steps):
-        alive = ~done
-        if not alive.any():
+    base = 0
+    while base < max_steps:
+        ids = np.flatnonzero(~done)
+        if not ids.size:
             break
-        rec_states[step] = x
-        rec_alive[step] = alive
-        q = x[:, :2] + veh.lookahead * np.stack([np.cos(x[:, 2]), np.sin(x[:, 2])], 1)
-        if law.mode == HOLD:
-            target = hold_point
-        else:
-            # advance through every target already within tolerance
-            while True:
-                target = fp.targets[np.minimum(target_idx, n_targets - 1)]
-                close = np.hypot(*(q - target).T) < tol
-                close &= _body_inside(ws, fp, target_idx, x[:, :2], close)
-                advance = close & (target_idx < n_targets - 1) & alive
-                if not advance.any():
-                    break
-                target_idx[advance] += 1
-                since_switch[advance] = 0
-                history[:, advance] = np.nan
-                perturb_left[advance] = 0
-                if fp.last_lap_start is not None:
-                    opened = advance & (target_idx == fp.last_lap_start + 1) & (lap_step < 0)
-                    lap_step[opened] = step
-            final = (target_idx == n_targets - 1) & close & (reached_at < 0) & alive
-            reached_at[final] = step
-        rec_target[step] = target_idx
-        dist = np.hypot(*(q - target).T)
-        slot = step % (window + 1)
-        oldest = history[(step + 1) % (window + 1)]
-        history[slot] = dist
-        since_switch += 1
-        stalled = (
-            (since_switch > window) & (oldest - dist < p.stall_distance) & (dist >= tol)
-            & (perturb_left == 0) & (reached_at < 0) & alive & (law.mode != HOLD)
-        )
-        if stalled.any() and law.obstacles:
-            stalls[stalled] += 1
-            perturb_left[stalled] = window
-            perturb_dir[stalled] = _tangent(law, q[stalled], target[stalled])
-            history[:, stalled] = np.nan
-            since_switch[stalled] = 0
-        perturb = np.where((perturb_left > 0)[:, None], p.delta * perturb_dir, 0.0)
-        perturb_left = np.maximum(perturb_left - 1, 0)
-        u = law.inputs(x, target, perturb)
-        v = np.where(alive, u.v, 0.0)
-        w = np.where(alive, u.omega, 0.0)
-        rec_v[step], rec_w[step], rec_lam[step] = v, w, u.lam
-        mode = np.full(runs, mode_index, dtype=np.int8)
-        mode[u.fallback] = MODE_NAMES.index(FALLBACK)
-        rec_mode[step] = mode
-        relaxed_steps += u.relaxed & alive
-        fallback_steps += u.fallback & alive
-        steps += alive
-        noise = stream.next() if stream is not None else None
-        x_next = unicycle_step(x, v, w, dt, noise, sigma if noisy else None)
-        x = np.where(alive[:, None], x_next, x)
-        if law.mode != HOLD:
-            done |= (reached_at >= 0) & (step - reached_at >= hold_steps)
+        end = min(base + block, max_steps)
+        if stream is not None:
+            noise = stream.draw_block(ids)
+            noise_row[ids] = np.arange(len(ids))
+        while ids.size:
+            io = (noise, noise_row, qp_io[0], qp_io[1], region_io[0], *qp_io[2:], *region_io[1:])
+            status = kn.run_rollouts(ids, end, base, fpar, ipar, law.geometry, plan_arrays, state,
+                                     rec, io)
+            ids = ids[status == kn.PENDING]
+            if ids.size:
+                answer_requests(law, ids, qp_io, ws.regions, region_io)
+        base = end
         if progress is not None:
-            progress(step + 1)
+            progress(int(steps.max()))
     used = int(steps.max()) if runs else 0
+    kn.fill_finished(steps, used, ipar[kn.I_MODE], x, target_idx, rec)
+    r_x, r_v, r_w, r_lam, r_mode, r_alive, r_target = (a[:, :used].swapaxes(0, 1) for a in rec)
     time_to_goal = np.where(reached_at >= 0, reached_at * dt, np.nan)
     return Rollouts(
-        t=np.arange(used) * dt, states=rec_states[:used], v=rec_v[:used], omega=rec_w[:used],
-        lam=rec_lam[:used], mode=rec_mode[:used], alive=rec_alive[:used],
-        target=rec_target[:used], steps=steps,
+        t=np.arange(used) * dt, states=r_x, v=r_v, omega=r_w,
+        lam=r_lam, mode=r_mode, alive=r_alive, target=r_target, steps=steps,
         time_to_goal=time_to_goal, lap_step=lap_step, stalls=stalls,
         relaxed_steps=relaxed_steps, fallback_steps=fallback_steps,
     )
