@@ -219,33 +219,6 @@ def fly(ws: Workspace, law: ControlLaw, fp: FlightPlan, runs: int = 1, seed: int
     )
 
 
-def _body_inside(ws: Workspace, fp: FlightPlan, target_idx, p, candidates) -> np.ndarray:
-    """True where the body is inside every region its goal target asks it to enter."""
-    ok = np.ones(len(p), dtype=bool)
-    if not fp.enter:
-        return ok
-    regions = {r.name: r for r in ws.regions}
-    for k in np.flatnonzero(candidates):
-        need = fp.enter[min(int(target_idx[k]), len(fp.enter) - 1)]
-        for name in need:
-            if not regions[name].contains(p[k:k + 1])[0]:
-                ok[k] = False
-                break
-    return ok
-
-
-def _tangent(law: ControlLaw, q: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Unit tangents of the nearest barrier at ``q``, turned toward the target (ties: left)."""
-    from ltlplan.control.controller import barriers
-
-    bars = barriers(law.obstacles, q, law.vehicle.lookahead)
-    nearest = np.argmin(bars.h_safe, axis=1)
-    n = bars.normal[np.arange(len(q)), nearest]
-    tangent = np.stack([-n[:, 1], n[:, 0]], 1)
-    sign = np.where(np.einsum("bc,bc->b", tangent, target - q) < -1e-9, -1.0, 1.0)
-    return tangent * sign[:, None]
-
-
 @dataclass(frozen=True)
 class RunMetrics:
     """The verdicts of one rollout."""
