@@ -76,6 +76,12 @@ def _summary(title: str, rows: list[tuple[str, str]]) -> None:
     _console().print(table)
 
 
+def _fmt_value(value) -> str:
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {_fmt_value(v)}" for k, v in value.items())
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
 def _fmt_cost(value) -> str:
     return "-" if value is None else f"{value:.4g}"
 
@@ -267,8 +273,7 @@ def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp
                  "min_clearance", "time_to_goal", "stalls", "fallback_steps"])
         for key in keys:
             if key in summary:
-                value = summary[key]
-                rows.append((key, f"{value:.4g}" if isinstance(value, float) else str(value)))
+                rows.append((key, _fmt_value(summary[key])))
         rows.append(("written", ", ".join([files["csv"], *files["plots"]])))
         _summary(f"ltlplan simulate {workspace}", rows)
     code = EXIT_BY_CLASS[result.classification]

@@ -23,6 +23,7 @@ QP is infeasible: the input in a box that maximises the smallest barrier rate.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -229,7 +230,6 @@ def _cvxpy_problem(m: int, n: int) -> tuple[Any, ...]:
 def _solve_cvxpy(
     x0: np.ndarray, A: np.ndarray, b: np.ndarray, w: np.ndarray, tol: float
 ) -> QPBatchResult:
-    import cvxpy as cp
 
     B, n = x0.shape
     m = A.shape[1]
@@ -243,7 +243,17 @@ def _solve_cvxpy(
     }
     out = np.full((B, n), np.nan)
     feasible = np.zeros(B, dtype=bool)
-    for i in range(B):
+    with warnings.catch_warnings():
+        # "solution may be inaccurate": the answers are polished and certified below
+        warnings.simplefilter("ignore", UserWarning)
+        _solve_each(prob, x, target, A_par, b_par, x0, A, b, s, m, tight, tol, out, feasible)
+    return QPBatchResult(out, feasible)
+
+
+def _solve_each(prob, x, target, A_par, b_par, x0, A, b, s, m, tight, tol, out, feasible):
+    import cvxpy as cp
+
+    for i in range(len(x0)):
         bi = b[i]
         if np.any(bi == -np.inf):
             continue
@@ -278,7 +288,6 @@ def _solve_cvxpy(
                 raise RuntimeError(f"Clarabel returned status {prob.status!r} for QP {i}")
             out[i] = x0[i]
             feasible[i] = True
-    return QPBatchResult(x=out, feasible=feasible)
 
 
 def _target_feasible(x0: np.ndarray, A: np.ndarray, b: np.ndarray, s: np.ndarray,
