@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -164,7 +165,8 @@ def _free_component(grid: GridTS, free: np.ndarray, seeds: np.ndarray) -> np.nda
     return mask[:n]
 
 
-def _infeasible_reason(ws: Workspace, spec: Spec, grid: GridTS, warned: bool) -> str:
+def _infeasible_reason(ws: Workspace, spec: Spec, grid: GridTS, warned: bool,
+                       buchi=None) -> str:
     if not spot_tool.is_satisfiable(spec.formula):
         return "the formula is unsatisfiable: Spot proves that no behaviour satisfies it"
     if not warned:
@@ -187,8 +189,32 @@ def _infeasible_reason(ws: Workspace, spec: Spec, grid: GridTS, warned: bool) ->
                 who = "the region" if part is region_part else "the start"
                 return (f"region '{name}', which the formula needs, is unreachable from the "
                         f"start: {who} is enclosed by {', '.join(border) or 'the bounds'}")
+    blockers = _blocking_obstacles(ws, buchi) if buchi is not None else []
+    if blockers:
+        return ("no run on this grid satisfies the formula: the regions it needs are "
+                "reachable, but not in the order it demands; without "
+                f"{' or '.join(blockers)} it could be done")
     return ("no run on this grid satisfies the formula: the regions it needs are reachable, "
             "but not in the order or as often as it demands")
+
+
+# blame analysis re-plans once per obstacle: only where that stays cheap
+_BLAME_BUDGET = 4_000_000
+
+
+def _blocking_obstacles(ws: Workspace, buchi) -> list[str]:
+    """Return the obstacles whose removal alone (physical radii) admits an accepting lasso."""
+    nx, ny = ws.shape
+    if not ws.obstacles or len(ws.obstacles) * nx * ny > _BLAME_BUDGET:
+        return []
+    found = []
+    for ob in ws.obstacles:
+        rest = tuple(o for o in ws.obstacles if o is not ob)
+        trial = dataclasses.replace(ws, obstacles=rest)
+        lasso, _ = optimal_lasso(build_product(build_grid(trial, relaxed=True), buchi))
+        if lasso is not None:
+            found.append(ob.name)
+    return found
 
 
 def _border_obstacles(grid: GridTS, part: np.ndarray, obstacles: set[str]) -> list[str]:
@@ -272,7 +298,8 @@ def plan(
         reason = ("no accepting run keeps every safety radius; one exists with the physical "
                   f"radii, entering the safety margin of {', '.join(entered)}")
     else:
-        reason = _infeasible_reason(ws, spec, build_grid(ws, relaxed=True), bool(warnings))
+        reason = _infeasible_reason(ws, spec, build_grid(ws, relaxed=True), bool(warnings),
+                                    buchi)
     return PlanResult(
         classification=classification,
         reason=reason,

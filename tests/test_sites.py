@@ -61,3 +61,6 @@ def test_blocked_span_is_only_blocked_for_the_blocked_span():
         "feasible")
     blocked = check(site, formula="G !obs & F (span2_start & (span2 U span2_end))")
     assert blocked.classification == "infeasible"
+    # the reason names what stands in the way: the tree, not the towers or the conductor
+    assert "without tree" in blocked.reason
+    assert not any(f"without {o}" in blocked.reason for o in ("tower1", "tower2", "line_a"))
