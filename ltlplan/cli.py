@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import traceback
 from functools import wraps
+from pathlib import Path
 
 import click
 
@@ -182,6 +183,10 @@ def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file,
 
     ws = load_workspace(workspace)
     out_format = plan_format(output, fmt) if output else None
+    for path in filter(None, (output, dot_file, plot_file)):
+        folder = Path(path).parent
+        if not folder.is_dir():
+            raise InputError(f"{path}: the folder {folder} does not exist")
     if out_format:
         check_plan_file(ws, out_format)
     result = run_plan(ws, formula=formula, spec_file=spec_file, alpha=alpha)
