@@ -64,3 +64,19 @@ def test_blocked_span_is_only_blocked_for_the_blocked_span():
     # the reason names what stands in the way: the tree, not the towers or the conductor
     assert "without tree" in blocked.reason
     assert not any(f"without {o}" in blocked.reason for o in ("tower1", "tower2", "line_a"))
+
+
+def test_recurrent_span_patrol_is_flown_lap_after_lap():
+    site = ROOT / "workspaces" / "powerline.yaml"
+    r = simulate(site, spec_file=ROOT / "specs" / "patrol_spans.ltl", noise_scale=0, laps=2)
+    m = r.metrics[0]
+    assert r.plan.suffix_cost > 0 and r.flight.last_lap_start is not None
+    assert m.reached and m.spec_satisfied and m.min_clearance >= 0
+    # each span is inspected end to end twice: count entries into its _end piece
+    ws = r.workspace
+    ends = {reg.name: reg for reg in ws.regions if reg.name.endswith("_end")}
+    xy = r.rollouts.states[: m.steps, 0, :2]
+    for name, region in ends.items():
+        inside = region.contains(xy)
+        entries = int(np.sum(inside[1:] & ~inside[:-1]))
+        assert entries >= 2, name

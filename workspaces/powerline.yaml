@@ -21,4 +21,4 @@ inspections:
 regions:
   - {name: base, rect: {min: [0, 0], max: [4, 4]}}
 spec: "G !obs & F (span1_start & (span1 U (span1_end & F (span2_start & (span2 U (span2_end & F base))))))"
-controller: {t_max: 180}
+controller: {t_max: 300}  # room for two laps of specs/patrol_spans.ltl
