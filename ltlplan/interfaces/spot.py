@@ -162,6 +162,13 @@ def _letter(labels: Iterable[str], aps: Sequence[str]) -> str:
     return " & ".join(ap if ap in present else f"!{ap}" for ap in aps) or "1"
 
 
+@lru_cache(maxsize=32)
+def _word_checker(text: str):
+    # one automaton per formula, however many trajectories are judged against it
+    spot, _ = _spot()
+    return spot.translate(spot.formula(text))
+
+
 def lasso_word_accepted(
     formula, prefix: Sequence[Iterable[str]], cycle: Sequence[Iterable[str]], aps: Sequence[str]
 ) -> bool:
@@ -177,7 +184,7 @@ def lasso_word_accepted(
     spot, _ = _spot()
     if not cycle:
         raise ValueError("a lasso word needs a non-empty cycle")
-    aut = spot.translate(formula)
+    aut = _word_checker(str(formula))
     aps = sorted(set(aps) | set(formula_aps(formula)))
     letters = [_letter(lbl, aps) for lbl in prefix]
     loop = "; ".join(_letter(lbl, aps) for lbl in cycle)
