@@ -44,6 +44,23 @@ def point_segment_distance(points, a, b) -> np.ndarray:
     return np.hypot(*(pts - nearest).T)
 
 
+def segment_samples(p, qs: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return points along each segment from ``p`` to a row of ``qs`` (k, 2), ends included,
+    at most ``step`` apart, stacked, and the index where each segment's points start.
+
+    >>> pts, starts = segment_samples((0.0, 0.0), np.array([[1.0, 0.0], [0.0, 0.5]]), 0.5)
+    >>> pts[:, 0].tolist(), starts.tolist()
+    ([0.0, 0.5, 1.0, 0.0, 0.0], [0, 3])
+    """
+    p = np.asarray(p, dtype=float)
+    lengths = np.hypot(*(qs - p).T)
+    counts = np.maximum(2, np.ceil(lengths / step).astype(int) + 1)
+    owner = np.repeat(np.arange(len(qs)), counts)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    t = (np.arange(len(owner)) - starts[owner]) / (counts[owner] - 1)
+    return p + t[:, None] * (qs[owner] - p), starts
+
+
 @dataclass(frozen=True)
 class Obstacle:
     """An obstacle: points within ``radius`` of its core collide, within ``safety_radius``

@@ -16,10 +16,10 @@ from ltlplan.exceptions import InputError
 from ltlplan.interfaces import spot as spot_tool
 from ltlplan.spec.formula import Spec, needed_regions, obstacle_warnings, resolve_spec
 from ltlplan.synth.lasso import Lasso, optimal_lasso
-from ltlplan.transys.grid import GridTS, build_grid, cell_of
+from ltlplan.transys.grid import GridTS, build_grid
 from ltlplan.transys.product import Product, build_product
 from ltlplan.waypoints import Waypoint, run_waypoints
-from ltlplan.workspace import Workspace, load_workspace
+from ltlplan.workspace import Workspace, as_workspace
 
 FEASIBLE = "feasible"
 POSSIBLY_FEASIBLE = "possibly_feasible"
@@ -65,6 +65,7 @@ class PlanResult:
     lasso: Lasso | None = field(default=None, repr=False, compare=False)
     product_graph: Product | None = field(default=None, repr=False, compare=False)
     workspace: Workspace | None = field(default=None, repr=False, compare=False)
+    spec: Spec | None = field(default=None, repr=False, compare=False)
 
     @property
     def feasible(self) -> bool:
@@ -114,10 +115,6 @@ class CheckResult:
             "warnings": list(self.warnings),
             "discrete": self.discrete,
         }
-
-
-def _workspace(ws: Workspace | str | Path) -> Workspace:
-    return ws if isinstance(ws, Workspace) else load_workspace(ws)
 
 
 def _run_points(product: Product, states) -> tuple[RunPoint, ...]:
@@ -246,7 +243,7 @@ def plan(
     ('feasible', 10.49)
     """
     t0 = time.perf_counter()
-    ws = _workspace(workspace)
+    ws = as_workspace(workspace)
     if not (alpha >= 0 and np.isfinite(alpha)):
         raise InputError(f"--alpha: must be a finite number >= 0, got {alpha}")
     spec = resolve_spec(ws, formula, spec_file)
@@ -266,6 +263,8 @@ def plan(
             raise InputError(start_problem)
         warnings.append(start_problem)
     classification, relaxed = FEASIBLE, False
+    safe_grid = grid
+    relaxed_grid = None
     if lasso is None and any(o.relaxable and o.radius < o.safety_radius for o in ws.obstacles):
         relaxed_grid = build_grid(ws, relaxed=True)
         relaxed_product = build_product(relaxed_grid, buchi)
@@ -290,16 +289,15 @@ def plan(
         reason = (f"an accepting lasso exists with obstacles labelled by their safety radii "
                   f"(cost {lasso.cost:.4g})")
     elif classification == POSSIBLY_FEASIBLE:
-        safe = build_grid(ws)
-        entered = sorted({
-            o.name for p in prefix + suffix
-            for o in ws.obstacles if o.name in safe.labels(cell_of(ws, p.x, p.y))
-        })
+        cells = np.asarray(lasso.prefix + lasso.suffix) // product.num_q
+        entered = sorted({o.name for c in set(cells.tolist())
+                          for o in ws.obstacles if o.name in safe_grid.labels(c)})
         reason = ("no accepting run keeps every safety radius; one exists with the physical "
                   f"radii, entering the safety margin of {', '.join(entered)}")
     else:
-        reason = _infeasible_reason(ws, spec, build_grid(ws, relaxed=True), bool(warnings),
-                                    buchi)
+        reason = _infeasible_reason(ws, spec, relaxed_grid if relaxed_grid is not None
+                                    else build_grid(ws, relaxed=True),
+                                    bool(warnings), buchi)
     return PlanResult(
         classification=classification,
         reason=reason,
@@ -325,6 +323,7 @@ def plan(
         lasso=lasso,
         product_graph=product,
         workspace=ws,
+        spec=spec,
     )
 
 
@@ -389,7 +388,7 @@ def write_plan(result: PlanResult, path: str | Path, fmt: str | None = None, lap
     Returns the warnings (say, an ending replaced because it would break the formula).
     """
     from ltlplan.export.mission import MissionSpec, write_mission
-    from ltlplan.geometry import labels_at
+    from ltlplan.geometry import labels_at, segment_samples
 
     ws = result.workspace
     fmt = plan_format(path, fmt)
@@ -401,9 +400,7 @@ def write_plan(result: PlanResult, path: str | Path, fmt: str | None = None, lap
         spec = MissionSpec(ws.origin, ws.altitude, ws.start[:2], laps=laps, end=end)
 
     def labels_along(p, q):
-        n = max(2, int(np.ceil(np.hypot(q[0] - p[0], q[1] - p[1]) / (ws.resolution / 4))) + 1)
-        t = np.linspace(0.0, 1.0, n)[:, None]
-        pts = np.asarray(p) + t * (np.asarray(q) - np.asarray(p))
+        pts, _ = segment_samples(p, np.array([q], dtype=float), ws.resolution / 4)
         return labels_at(ws.obstacles, ws.regions, pts, result.relaxed)
 
     home = labels_at(ws.obstacles, ws.regions, [ws.start[:2]], result.relaxed)[0]

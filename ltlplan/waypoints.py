@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from ltlplan.geometry import label_matrix
+from ltlplan.geometry import label_matrix, segment_samples
 from ltlplan.workspace import Workspace
 
 
@@ -61,12 +61,7 @@ class _SegmentCheck:
                 np.stack([np.broadcast_to(p, qs.shape), qs], axis=1))
             for ob in near_ob:
                 ok &= shapely.distance(segments, ob.shape) >= ob.keep_out(self.relaxed)
-        lengths = np.hypot(*(qs - p).T)
-        counts = np.maximum(2, np.ceil(lengths / self.step).astype(int) + 1)
-        owner = np.repeat(np.arange(len(qs)), counts)
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        t = (np.arange(len(owner)) - starts[owner]) / (counts[owner] - 1)
-        pts = p + t[:, None] * (qs[owner] - p)
+        pts, starts = segment_samples(p, qs, self.step)
         aps, found = label_matrix(near_ob, near_rg, pts, self.relaxed)
         # shapes away from the segments hold nowhere on them, nor at their ends
         want = np.array([ap in labels for ap in aps], dtype=bool)

@@ -492,3 +492,8 @@ def load_workspace(path: str | Path) -> Workspace:
         problem = getattr(err, "problem", None) or str(err).splitlines()[0]
         raise InputError(f"{path}: {where}: invalid YAML: {problem}") from None
     return workspace_from_dict(data, path)
+
+
+def as_workspace(workspace: Workspace | str | Path) -> Workspace:
+    """Return ``workspace`` itself, or the workspace loaded from that path."""
+    return workspace if isinstance(workspace, Workspace) else load_workspace(workspace)

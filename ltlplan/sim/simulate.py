@@ -25,8 +25,7 @@ from ltlplan.geometry import deepest_point, labels_at
 from ltlplan.main import FEASIBLE, INFEASIBLE, POSSIBLY_FEASIBLE, PlanResult, plan
 from ltlplan.sim.dynamics import NoiseStream
 from ltlplan.sim.trace import goals_in_order, satisfies
-from ltlplan.spec.formula import resolve_spec
-from ltlplan.workspace import Workspace, load_workspace
+from ltlplan.workspace import Workspace, as_workspace
 
 MODE_BY_CLASS = {FEASIBLE: NOMINAL, POSSIBLY_FEASIBLE: RELAXED, INFEASIBLE: HOLD}
 
@@ -368,7 +367,7 @@ def simulate(
     (True, True)
     """
     t0 = time.perf_counter()
-    ws = workspace if isinstance(workspace, Workspace) else load_workspace(workspace)
+    ws = as_workspace(workspace)
     if runs < 1:
         raise InputError(f"--runs: must be at least 1, got {runs}")
     if laps < 1:
@@ -378,7 +377,7 @@ def simulate(
     if qp not in ("fast", "cvxpy"):
         raise InputError(f"--qp: unknown backend {qp!r}; known: fast, cvxpy")
     result = plan(ws, formula, spec_file, alpha=alpha)
-    spec = resolve_spec(ws, formula, spec_file)
+    spec = result.spec
     mode = MODE_BY_CLASS[result.classification]
     check_start(ws, mode)
     warnings = list(result.warnings)
