@@ -50,7 +50,7 @@ def source_digest() -> str:
     changed mid-run (the package is edited while benchmarks run)."""
     import hashlib
 
-    import ltlplan.main  # noqa: F401 - loads the modules plan uses
+    import ltlplan.planning.plan  # noqa: F401 - loads the modules plan uses
 
     h = hashlib.sha256()
     for name in sorted(m for m in sys.modules if m.split(".")[0] == "ltlplan"):
@@ -72,7 +72,7 @@ PHASES = ("load_workspace", "build_grid", "build_product", "optimal_lasso", "run
 
 
 def _instrument(main_module) -> dict:
-    """Wrap the stages ``plan`` calls (by their names in ltlplan.main) with timers.
+    """Wrap the stages ``plan`` calls (by their names in ltlplan.planning.plan) with timers.
 
     Nothing in ltlplan is changed: only this process's references are wrapped. The result
     maps each stage to its accumulated seconds.
@@ -98,15 +98,15 @@ def _child_ltlplan(path: str, formula: str) -> None:
     """Run ``plan`` once in this (fresh) process and print a JSON line."""
     import resource
 
+    import ltlplan.planning.plan
     import numpy  # noqa: F401 - imported before the baseline reading, as plan needs them
     import scipy.sparse.csgraph  # noqa: F401
+    from ltlplan.planning import plan
 
-    import ltlplan.main
     from ltlplan.interfaces import spot as spot_tool
-    from ltlplan.main import plan
 
     spot_tool._spot()  # import spot and buddy now, not inside the timed call
-    spent = _instrument(ltlplan.main)
+    spent = _instrument(ltlplan.planning.plan)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     t0 = time.perf_counter()
     r = plan(path, formula=formula)

@@ -13,9 +13,9 @@ __all__ = ["check", "load_workspace", "plan", "simulate"]
 def __getattr__(name: str):
     # lazy, so that `import ltlplan` stays cheap and never pulls in cvxpy or matplotlib
     if name in ("check", "plan"):
-        from ltlplan import main
+        from ltlplan import planning
 
-        return getattr(main, name)
+        return getattr(planning, name)
     if name == "load_workspace":
         from ltlplan.workspace import load_workspace
 

@@ -134,7 +134,7 @@ def main(debug: bool) -> None:
 @_guarded
 def check(workspace, spec_file, formula, as_json):
     """Can the mission be done on this site? Exit 0 feasible, 1 infeasible, 3 possibly."""
-    from ltlplan.main import check as run_check
+    from ltlplan.planning import check as run_check
 
     result = run_check(workspace, formula=formula, spec_file=spec_file)
     _warn(result.warnings)
@@ -177,8 +177,8 @@ def check(workspace, spec_file, formula, as_json):
 def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file, plot_file,
          as_json):
     """The optimal plan: prefix and repeated suffix, as waypoints. Exit codes as check."""
-    from ltlplan.main import check_plan_file, plan_format, write_plan
-    from ltlplan.main import plan as run_plan
+    from ltlplan.export.plan_file import check_plan_file, plan_format, write_plan
+    from ltlplan.planning import plan as run_plan
     from ltlplan.workspace import load_workspace
 
     ws = load_workspace(workspace)

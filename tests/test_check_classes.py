@@ -6,7 +6,7 @@ import oracle
 import pytest
 from conftest import BASE_WS, ENCLOSED_WS, GAP_WS, ws_dict
 
-from ltlplan.main import check, plan
+from ltlplan.planning import check, plan
 from ltlplan.workspace import workspace_from_dict
 
 

@@ -44,7 +44,7 @@ from ltlplan.export.mission import (
     wpl_text,
     write_mission,
 )
-from ltlplan.waypoints import Waypoint
+from ltlplan.paths.waypoints import Waypoint
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)  # PX4 SITL's Zurich home
 ALT = 30.0
@@ -519,7 +519,7 @@ def test_write_mission_returns_path_prefixed_warnings_and_local_formats_need_no_
 ])
 def test_real_plan_on_the_towers_site(formula, end, jumps):
     from ltlplan.geometry import labels_at
-    from ltlplan.main import plan
+    from ltlplan.planning import plan
     from ltlplan.workspace import load_workspace
 
     ws = load_workspace("workspaces/towers.yaml")

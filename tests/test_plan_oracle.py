@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from ltlplan.exceptions import InputError
-from ltlplan.main import plan
+from ltlplan.planning import plan
 from ltlplan.workspace import workspace_from_dict
 
 TOL = 1e-9

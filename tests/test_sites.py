@@ -11,7 +11,7 @@ import pytest
 
 from ltlplan.geometry import labels_at
 from ltlplan.interfaces.spot import lasso_word_accepted, parse_formula
-from ltlplan.main import check
+from ltlplan.planning import check
 from ltlplan.sim.simulate import simulate
 from ltlplan.sim.trace import collapse
 

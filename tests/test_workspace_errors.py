@@ -246,6 +246,6 @@ def test_accepted_name_is_usable_in_a_formula(name, where):
     except InputError as err:
         assert f"{where}[0].name" in str(err).splitlines()[0]
         return
-    from ltlplan.main import plan
+    from ltlplan.planning import plan
 
     plan(ws, formula=formula)  # must not raise "cannot parse the LTL formula"

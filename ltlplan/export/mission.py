@@ -45,7 +45,7 @@ from pathlib import Path
 from ltlplan.exceptions import InputError
 from ltlplan.export.files import dumps, write_atomic
 from ltlplan.export.geo import LATLON_DECIMALS, Origin, latlon, latlon_many
-from ltlplan.waypoints import Waypoint
+from ltlplan.paths.waypoints import Waypoint
 
 GEO_FORMATS = {"qgc", "wpl", "geojson", "kml"}
 SUFFIXES = {".plan": "qgc", ".waypoints": "wpl", ".geojson": "geojson", ".kml": "kml"}

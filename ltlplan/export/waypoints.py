@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ltlplan.exceptions import InputError
 from ltlplan.export.files import dumps, write_atomic
-from ltlplan.waypoints import Waypoint
+from ltlplan.paths.waypoints import Waypoint
 
 FORMATS_BY_SUFFIX = {".csv": "csv", ".json": "json"}
 

@@ -22,7 +22,7 @@ from ltlplan.control.controller import (
 )
 from ltlplan.exceptions import InputError
 from ltlplan.geometry import deepest_point, labels_at
-from ltlplan.main import FEASIBLE, INFEASIBLE, POSSIBLY_FEASIBLE, PlanResult, plan
+from ltlplan.planning import FEASIBLE, INFEASIBLE, POSSIBLY_FEASIBLE, PlanResult, plan
 from ltlplan.sim.dynamics import NoiseStream
 from ltlplan.sim.trace import goals_in_order, satisfies
 from ltlplan.workspace import Workspace, as_workspace
