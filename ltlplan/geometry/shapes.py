@@ -21,6 +21,12 @@ from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.ops import polylabel, substring
 
 
+#: How the compiled loop tests containment in a region shape (``kernel_data``'s kind): by the
+#: numbers of a disc or a rectangle, by a polygon's edges, or by asking Python (shapely).
+KIND_DISC, KIND_RECT, KIND_POLYGON, KIND_PYTHON = 0, 1, 2, 3
+_NO_EDGES = np.zeros((0, 4))
+
+
 def _as_points(points) -> np.ndarray:
     pts = np.asarray(points, dtype=float)
     return pts.reshape(-1, 2)
@@ -79,6 +85,22 @@ class Obstacle:
     @property
     def center(self) -> tuple[float, float]:
         return self.core[0]
+
+    @property
+    def is_point(self) -> bool:
+        """True for a point core (a tower, a tree), False for a polyline (a conductor)."""
+        return len(self.core) == 1
+
+    def segments(self) -> np.ndarray:
+        """Return the core as (k, 4) segments (ax, ay, bx, by); a point is one degenerate one.
+
+        >>> Obstacle("t", ((1.0, 2.0),), 0.5, 1.0).segments().tolist()
+        [[1.0, 2.0, 1.0, 2.0]]
+        """
+        core = np.asarray(self.core, dtype=float).reshape(-1, 2)
+        if self.is_point:
+            return np.hstack([core, core])
+        return np.hstack([core[:-1], core[1:]])
 
     def distance(self, points) -> np.ndarray:
         """Return the distance from each point to the obstacle's core."""
@@ -166,6 +188,11 @@ class Disc:
     def geometry(self):
         return Point(self.center).buffer(self.radius, quad_segs=32)
 
+    def kernel_data(self) -> tuple[int, tuple[float, float, float, float], np.ndarray]:
+        """Return (kind, row, edges): the disc as the compiled containment test takes it."""
+        row = (float(self.center[0]), float(self.center[1]), float(self.radius), 0.0)
+        return KIND_DISC, row, _NO_EDGES
+
     @property
     def bounds(self) -> tuple[float, float, float, float]:
         r = self.radius
@@ -192,6 +219,11 @@ class Rect:
     def geometry(self):
         return shapely.box(self.min[0], self.min[1], self.max[0], self.max[1])
 
+    def kernel_data(self) -> tuple[int, tuple[float, float, float, float], np.ndarray]:
+        """Return (kind, row, edges): the rectangle as the compiled containment test takes it."""
+        row = (float(self.min[0]), float(self.min[1]), float(self.max[0]), float(self.max[1]))
+        return KIND_RECT, row, _NO_EDGES
+
     @property
     def bounds(self) -> tuple[float, float, float, float]:
         return (*self.min, *self.max)
@@ -213,6 +245,21 @@ class Polygon:
 
     def interior_point(self) -> tuple[float, float]:
         return deepest_point(self.geometry)
+
+    def kernel_data(self) -> tuple[int, tuple[float, float, float, float], np.ndarray]:
+        """Return (kind, row, edges): every ring's edges (x0, y0, x1, y1) and, in ``row[0]``,
+        the coordinate scale; a geometry the compiled test cannot read is left to Python."""
+        geom = self.geometry
+        if not (geom.geom_type in ("Polygon", "MultiPolygon") and not geom.is_empty
+                and geom.is_valid):
+            return KIND_PYTHON, (0.0, 0.0, 0.0, 0.0), _NO_EDGES
+        edges, scale = [], 0.0
+        for part in shapely.get_parts(geom):
+            for ring in shapely.get_rings(part):
+                xy = shapely.get_coordinates(ring)
+                scale = max(scale, float(np.abs(xy).max()))
+                edges.append(np.hstack([xy[:-1], xy[1:]]))
+        return KIND_POLYGON, (scale, 0.0, 0.0, 0.0), np.vstack(edges).reshape(-1, 4)
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
