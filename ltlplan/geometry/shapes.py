@@ -20,7 +20,6 @@ from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.ops import polylabel, substring
 
-
 #: How the compiled loop tests containment in a region shape (``kernel_data``'s kind): by the
 #: numbers of a disc or a rectangle, by a polygon's edges, or by asking Python (shapely).
 KIND_DISC, KIND_RECT, KIND_POLYGON, KIND_PYTHON = 0, 1, 2, 3
