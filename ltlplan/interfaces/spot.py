@@ -7,7 +7,6 @@ instead of an ImportError deep in the planner.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from functools import lru_cache
 
 from ltlplan.exceptions import InputError, MissingDependencyError
@@ -97,46 +96,36 @@ def is_stutter_invariant(formula) -> bool:
     return bool(spot.is_stutter_invariant(formula))
 
 
-@dataclass(frozen=True)
-class Buchi:
-    """A state-based Büchi automaton as plain data.
-
-    ``edges`` lists ``(src, dst, guard_index)``; ``guards[guard_index]`` is a BDD over
-    ``aps``. Parallel edges are merged (their guards or-ed), so each (src, dst) pair appears
-    once. ``spot_automaton`` keeps Spot's object for the word checks.
-    """
-
-    num_states: int
-    initial: int
-    accepting: tuple[bool, ...]
-    aps: tuple[str, ...]
-    edges: tuple[tuple[int, int, int], ...]
-    guards: tuple
-    spot_automaton: object
-
-    def enabled(self, label_sets: Sequence[frozenset[str]]) -> list[list[bool]]:
-        """Return, per edge, whether its guard holds for each label set.
-
-        Each guard is evaluated once per distinct label set, never per grid cell.
-        """
-        _, buddy = _spot()
-        aut = self.spot_automaton
-        bdd_vars = {ap: aut.register_ap(ap) for ap in self.aps}
-        minterms = []
-        for labels in label_sets:
-            m = buddy.bddtrue
-            for ap, var in bdd_vars.items():
-                m &= buddy.bdd_ithvar(var) if ap in labels else buddy.bdd_nithvar(var)
-            minterms.append(m)
-        return [[(g & m) != buddy.bddfalse for m in minterms] for g in self.guards]
+def _cubes(bdd, var_names: dict[int, str]) -> tuple[tuple[frozenset[str], frozenset[str]], ...]:
+    """Return a BDD as a disjunction of cubes, each (APs that must hold, APs that must not)."""
+    spot, buddy = _spot()
+    cubes = []
+    isop = spot.minato_isop(bdd)
+    cube = isop.next()
+    while cube != buddy.bddfalse:
+        pos, neg, node = set(), set(), cube
+        while node != buddy.bddtrue:
+            name = var_names[buddy.bdd_var(node)]
+            if buddy.bdd_low(node) == buddy.bddfalse:
+                pos.add(name)
+                node = buddy.bdd_high(node)
+            else:
+                neg.add(name)
+                node = buddy.bdd_low(node)
+        cubes.append((frozenset(pos), frozenset(neg)))
+        cube = isop.next()
+    return tuple(cubes)
 
 
-def translate(formula) -> Buchi:
-    """Return Spot's state-based Büchi automaton of ``formula`` as a :class:`Buchi`.
+def buchi_parts(formula) -> tuple[int, int, tuple[bool, ...], tuple[str, ...], tuple]:
+    """Return Spot's state-based Büchi automaton of ``formula`` as plain data:
+    ``(num_states, initial, accepting, aps, edges)``, each edge ``(src, dst, cubes)`` with its
+    guard as a disjunction of cubes ``(APs that hold, APs that do not)``. Parallel edges are
+    merged (their guards or-ed), so each (src, dst) pair appears once.
 
-    >>> b = translate(parse_formula("G !obs & F goal"))
-    >>> b.num_states, sum(b.accepting)
-    (2, 1)
+    >>> n, init, acc, aps, edges = buchi_parts(parse_formula("G !obs & F goal"))
+    >>> n, sum(acc), aps
+    (2, 1, ('goal', 'obs'))
     """
     spot, _buddy = _spot()
     aut = spot.translate(formula, "BA", "sbacc")
@@ -145,16 +134,12 @@ def translate(formula) -> Buchi:
         for e in aut.out(s):
             key = (s, e.dst)
             merged[key] = merged[key] | e.cond if key in merged else e.cond
-    edges = tuple((s, d, i) for i, (s, d) in enumerate(merged))
-    return Buchi(
-        num_states=aut.num_states(),
-        initial=aut.get_init_state_number(),
-        accepting=tuple(bool(aut.state_is_accepting(s)) for s in range(aut.num_states())),
-        aps=tuple(str(ap) for ap in aut.ap()),
-        edges=edges,
-        guards=tuple(merged.values()),
-        spot_automaton=aut,
-    )
+    bdict = aut.get_dict()
+    var_names = {bdict.varnum(ap): str(ap) for ap in aut.ap()}
+    edges = tuple((s, d, _cubes(g, var_names)) for (s, d), g in merged.items())
+    accepting = tuple(bool(aut.state_is_accepting(s)) for s in range(aut.num_states()))
+    return (aut.num_states(), aut.get_init_state_number(), accepting,
+            tuple(sorted(var_names.values())), edges)
 
 
 def _letter(labels: Iterable[str], aps: Sequence[str]) -> str:

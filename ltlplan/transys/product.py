@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ltlplan.interfaces.spot import Buchi
+from ltlplan.spec.automaton import Automaton
 from ltlplan.transys.grid import GridTS
 
 
@@ -22,13 +22,17 @@ class Product:
     """The product graph: ``matrix[s, t]`` is the weight of the move s -> t (0 for hover)."""
 
     grid: GridTS
-    buchi: Buchi
+    buchi: Automaton
     matrix: sp.csr_matrix
     enabled: np.ndarray  # (num automaton edges, num cells) bool
 
     @property
     def num_q(self) -> int:
         return self.buchi.num_states
+
+    def cells(self, states) -> np.ndarray:
+        """Return the grid cell of each product state."""
+        return np.asarray(states, dtype=np.int64) // self.num_q
 
     @property
     def initial(self) -> int:
@@ -51,31 +55,28 @@ class Product:
             if not (0 <= pi < g.nx and 0 <= pj < g.ny):
                 continue
             pcell = pj * g.nx + pi
-            for k, (src, dst, _) in enumerate(self.buchi.edges):
+            for k, (src, dst) in enumerate(self.buchi.edges):
                 if dst == q and self.enabled[k, pcell]:
                     preds.append((pcell * q_count + src, w))
         return preds
 
 
-def build_product(grid: GridTS, buchi: Buchi) -> Product:
+def build_product(grid: GridTS, buchi: Automaton) -> Product:
     """Return the product of ``grid`` and ``buchi``.
 
-    >>> from ltlplan.interfaces.spot import parse_formula, translate
+    >>> from ltlplan.spec.automaton import buchi
     >>> from ltlplan.workspace import workspace_from_dict
     >>> from ltlplan.transys.grid import build_grid
     >>> ws = workspace_from_dict({"bounds": {"x": [0, 2], "y": [0, 1]},
     ...     "grid": {"resolution": 1, "connectivity": 4}, "start": {"x": 0.5, "y": 0.5}})
-    >>> p = build_product(build_grid(ws), translate(parse_formula("G !obs")))
+    >>> p = build_product(build_grid(ws), buchi("G !obs"))
     >>> p.matrix.shape, p.matrix.nnz
     ((2, 2), 4)
     """
     q_count = buchi.num_states
     n_cells = grid.num_cells
     n = n_cells * q_count
-    per_label = np.asarray(buchi.enabled(grid.label_sets), dtype=bool).reshape(
-        len(buchi.edges), len(grid.label_sets)
-    )
-    enabled = per_label[:, grid.label_ids]
+    enabled = buchi.enabled(grid.label_sets)[:, grid.label_ids]
     # the CSR arrays are filled in place, row by row in (cell, q) order, so that no COO
     # triplets and no sort are needed: a million cells stay well inside memory
     jj, ii = np.divmod(np.arange(n_cells), grid.nx)
@@ -85,7 +86,7 @@ def build_product(grid: GridTS, buchi: Buchi) -> Product:
     move_rank = np.cumsum(valid, axis=0) - valid
     edge_rank = np.zeros((len(buchi.edges), n_cells), dtype=np.int64)
     out_edges = np.zeros((q_count, n_cells), dtype=np.int64)
-    for k, (src, _, _) in enumerate(buchi.edges):
+    for k, (src, _) in enumerate(buchi.edges):
         edge_rank[k] = out_edges[src]
         out_edges[src] += enabled[k]
     row_len = (out_edges * n_moves).T.ravel()
@@ -99,7 +100,7 @@ def build_product(grid: GridTS, buchi: Buchi) -> Product:
     weights = np.array([w for _, _, w in grid.moves])
     interior = valid.all(axis=0)
     steps = np.arange(len(grid.moves), dtype=index_dtype)
-    for k, (src, dst, _) in enumerate(buchi.edges):
+    for k, (src, dst) in enumerate(buchi.edges):
         cells = np.flatnonzero(enabled[k]).astype(index_dtype)
         if len(cells) == 0:
             continue

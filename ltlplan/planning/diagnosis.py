@@ -1,0 +1,133 @@
+"""Why a mission is (possibly) infeasible: the reasons ``check`` and ``plan`` give.
+
+Each reason names what stands in the way: the formula itself (Spot proves it unsatisfiable), a
+region the formula needs that lies inside an obstacle or is enclosed, or the obstacles whose
+removal alone would make the mission possible.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order
+
+from ltlplan.interfaces import spot as spot_tool
+from ltlplan.spec.automaton import Automaton
+from ltlplan.spec.formula import Spec, needed_regions
+from ltlplan.synth.lasso import Lasso, optimal_lasso
+from ltlplan.transys.grid import GridTS, build_grid
+from ltlplan.transys.product import Product, build_product
+from ltlplan.workspace import Workspace
+
+# blame analysis re-plans once per obstacle: only where that stays cheap
+_BLAME_BUDGET = 4_000_000
+
+
+def start_cell_problem(ws: Workspace, grid: GridTS) -> str | None:
+    """Say so when the start pose is safe but its cell's centre is inside a safety radius."""
+    labels = grid.labels(grid.start)
+    hit = sorted(o.name for o in ws.obstacles if o.name in labels)
+    if not hit:
+        return None
+    cx, cy = grid.centers([grid.start])[0]
+    return (f"{ws.path}: start: the start cell's centre ({cx:g}, {cy:g}) lies within the "
+            f"safety radius of {', '.join(hit)}; a finer grid.resolution (or moving the "
+            "start) helps")
+
+
+def _free_component(grid: GridTS, free: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """Return a mask of the free cells reachable from ``seeds`` through free cells."""
+    rows, cols = [], []
+    on = free.reshape(grid.ny, grid.nx)
+    for di, dj, _ in grid.moves[1:]:
+        src = on[max(0, -dj): grid.ny - max(0, dj), max(0, -di): grid.nx - max(0, di)]
+        dst = on[max(0, dj): grid.ny - max(0, -dj), max(0, di): grid.nx - max(0, -di)]
+        jj, ii = np.nonzero(src & dst)
+        cells = (jj + max(0, -dj)) * grid.nx + (ii + max(0, -di))
+        rows.append(cells)
+        cols.append(cells + dj * grid.nx + di)
+    n = grid.num_cells
+    super_source = n
+    seeds = seeds[free[seeds]]
+    row = np.concatenate(rows + [np.full(len(seeds), super_source)])
+    col = np.concatenate(cols + [seeds])
+    adj = csr_matrix((np.ones(len(row)), (row, col)), shape=(n + 1, n + 1))
+    order = breadth_first_order(adj, super_source, directed=True, return_predecessors=False)
+    mask = np.zeros(n + 1, dtype=bool)
+    mask[order] = True
+    return mask[:n]
+
+
+def infeasible_reason(ws: Workspace, spec: Spec, grid: GridTS, warned: bool,
+                      automaton: Automaton | None = None) -> str:
+    """Return why no plan exists; ``grid`` is labelled with physical radii, ``warned`` is
+    True when the formula does not forbid the obstacles (then regions inside them count)."""
+    if not spot_tool.is_satisfiable(spec.formula):
+        return "the formula is unsatisfiable: Spot proves that no behaviour satisfies it"
+    if not warned:
+        needed = needed_regions(spec, ws)
+        cell_labels = np.array([grid.label_sets[k] for k in range(len(grid.label_sets))])
+        free_set = np.array(["obs" not in s for s in cell_labels], dtype=bool)
+        free = free_set[grid.label_ids]
+        reach = _free_component(grid, free, np.array([grid.start]))
+        for name in needed:
+            has = np.array([name in s for s in cell_labels], dtype=bool)[grid.label_ids]
+            if not (has & free).any():
+                inside = sorted({o.name for o in ws.obstacles
+                                 for s in cell_labels if name in s and o.name in s})
+                return (f"region '{name}', which the formula needs, lies entirely within the "
+                        f"radius of {', '.join(inside) or 'the obstacles'}")
+            if not (has & reach).any():
+                region_part = _free_component(grid, free, np.flatnonzero(has & free))
+                part = region_part if region_part.sum() < reach.sum() else reach
+                border = _border_obstacles(grid, part, {o.name for o in ws.obstacles})
+                who = "the region" if part is region_part else "the start"
+                return (f"region '{name}', which the formula needs, is unreachable from the "
+                        f"start: {who} is enclosed by {', '.join(border) or 'the bounds'}")
+    blockers = _blocking_obstacles(ws, automaton) if automaton is not None else []
+    if blockers:
+        return ("no run on this grid satisfies the formula: the regions it needs are "
+                "reachable, but not in the order it demands; without "
+                f"{' or '.join(blockers)} it could be done")
+    return ("no run on this grid satisfies the formula: the regions it needs are reachable, "
+            "but not in the order or as often as it demands")
+
+
+def _blocking_obstacles(ws: Workspace, automaton: Automaton) -> list[str]:
+    """Return the obstacles whose removal alone (physical radii) admits an accepting lasso."""
+    nx, ny = ws.shape
+    if not ws.obstacles or len(ws.obstacles) * nx * ny > _BLAME_BUDGET:
+        return []
+    found = []
+    for ob in ws.obstacles:
+        rest = tuple(o for o in ws.obstacles if o is not ob)
+        trial = dataclasses.replace(ws, obstacles=rest)
+        lasso, _ = optimal_lasso(build_product(build_grid(trial, relaxed=True), automaton))
+        if lasso is not None:
+            found.append(ob.name)
+    return found
+
+
+def _border_obstacles(grid: GridTS, part: np.ndarray, obstacles: set[str]) -> list[str]:
+    on = part.reshape(grid.ny, grid.nx)
+    grown = on.copy()
+    grown[1:, :] |= on[:-1, :]
+    grown[:-1, :] |= on[1:, :]
+    grown[:, 1:] |= on[:, :-1]
+    grown[:, :-1] |= on[:, 1:]
+    ring = np.flatnonzero((grown & ~on).ravel())
+    names = set()
+    for lid in np.unique(grid.label_ids[ring]):
+        names |= {ap for ap in grid.label_sets[lid] if ap != "obs"}
+    return sorted(names & obstacles)
+
+
+def possibly_feasible_reason(ws: Workspace, safe_grid: GridTS, product: Product,
+                             lasso: Lasso) -> str:
+    """Return the reason of a possibly feasible plan: the safety margins its run enters."""
+    cells = set(product.cells(lasso.prefix + lasso.suffix).tolist())
+    entered = sorted({o.name for c in cells for o in ws.obstacles if o.name in safe_grid.labels(c)})
+    return ("no accepting run keeps every safety radius; one exists with the physical "
+            f"radii, entering the safety margin of {', '.join(entered)}")

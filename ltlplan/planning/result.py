@@ -1,0 +1,111 @@
+"""What :func:`~ltlplan.planning.plan` and :func:`~ltlplan.planning.check` return: plain,
+frozen values whose ``to_dict`` is the JSON the CLI prints."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ltlplan.paths.waypoints import Waypoint
+from ltlplan.spec.formula import Spec
+from ltlplan.synth.lasso import Lasso
+from ltlplan.transys.product import Product
+from ltlplan.workspace import Workspace
+
+FEASIBLE = "feasible"
+POSSIBLY_FEASIBLE = "possibly_feasible"
+INFEASIBLE = "infeasible"
+
+#: Every classification, in order, with its exit code (the README's table reads the same).
+CLASSES = {FEASIBLE: 0, INFEASIBLE: 1, POSSIBLY_FEASIBLE: 3}
+
+
+@dataclass(frozen=True)
+class RunPoint:
+    """One state of a planned run: a cell centre and every AP true there."""
+
+    x: float
+    y: float
+    labels: tuple[str, ...]
+
+    def to_dict(self) -> dict:
+        return {"x": self.x, "y": self.y, "labels": list(self.labels)}
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """The outcome of :func:`~ltlplan.planning.plan`; ``to_dict`` is the ``plan --json`` object.
+
+    ``relaxed`` is True for a possibly feasible plan: it was found, and its labels computed,
+    with the obstacles' physical radii.
+    """
+
+    classification: str
+    reason: str
+    warnings: tuple[str, ...]
+    formula: str
+    alpha: float
+    relaxed: bool
+    prefix_cost: float | None
+    suffix_cost: float | None
+    prefix: tuple[RunPoint, ...]
+    suffix: tuple[RunPoint, ...]
+    waypoints: tuple[Waypoint, ...]
+    automaton: dict
+    product: dict
+    grid: dict
+    timings: dict
+    aps: tuple[str, ...] = ()
+    lasso: Lasso | None = field(default=None, repr=False, compare=False)
+    product_graph: Product | None = field(default=None, repr=False, compare=False)
+    workspace: Workspace | None = field(default=None, repr=False, compare=False)
+    spec: Spec | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def feasible(self) -> bool:
+        return self.classification == FEASIBLE
+
+    @property
+    def cost(self) -> float | None:
+        if self.prefix_cost is None or self.suffix_cost is None:
+            return None
+        return self.prefix_cost + self.alpha * self.suffix_cost
+
+    def to_dict(self) -> dict:
+        return {
+            "classification": self.classification,
+            "feasible": self.feasible,
+            "reason": self.reason,
+            "warnings": list(self.warnings),
+            "cost": self.cost,
+            "prefix_cost": self.prefix_cost,
+            "suffix_cost": self.suffix_cost,
+            "alpha": self.alpha,
+            "formula": self.formula,
+            "relaxed": self.relaxed,
+            "prefix": [p.to_dict() for p in self.prefix],
+            "suffix": [p.to_dict() for p in self.suffix],
+            "waypoints": [w.to_dict() for w in self.waypoints],
+            "automaton": self.automaton,
+            "product": self.product,
+            "grid": self.grid,
+            "timings": self.timings,
+        }
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """The outcome of :func:`~ltlplan.planning.check`; ``to_dict`` is the ``check --json``
+    object."""
+
+    classification: str
+    reason: str
+    warnings: tuple[str, ...]
+    discrete: dict
+
+    def to_dict(self) -> dict:
+        return {
+            "classification": self.classification,
+            "reason": self.reason,
+            "warnings": list(self.warnings),
+            "discrete": self.discrete,
+        }
