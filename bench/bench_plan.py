@@ -45,13 +45,36 @@ TARGET_SPEEDUP = 100.0
 COST_TOL = 1e-6
 
 
+def find_plan():
+    """Return ltlplan's ``plan`` function, wherever the package currently defines it.
+
+    The package is being restructured, so ask its public name first (``ltlplan.plan``),
+    then the modules that have held it.
+    """
+    import importlib
+
+    import ltlplan
+
+    candidates = [lambda: ltlplan.plan]
+    for mod in ("ltlplan.planning", "ltlplan.planning.plan", "ltlplan.main"):
+        candidates.append(lambda mod=mod: importlib.import_module(mod).plan)
+    for get in candidates:
+        try:
+            fn = get()
+        except (ImportError, AttributeError):
+            continue
+        if callable(fn):
+            return fn
+    raise ImportError("no plan() found in ltlplan (tried ltlplan.plan, ltlplan.planning, "
+                      "ltlplan.main)")
+
+
 def source_digest() -> str:
     """Return a short hash of the ltlplan modules ``plan`` imports, to tell whether they
     changed mid-run (the package is edited while benchmarks run)."""
     import hashlib
 
-    import ltlplan.planning.plan  # noqa: F401 - loads the modules plan uses
-
+    find_plan()  # loads the modules plan uses
     h = hashlib.sha256()
     for name in sorted(m for m in sys.modules if m.split(".")[0] == "ltlplan"):
         f = getattr(sys.modules[name], "__file__", None)
@@ -71,42 +94,80 @@ def _child_env() -> dict:
 PHASES = ("load_workspace", "build_grid", "build_product", "optimal_lasso", "run_waypoints")
 
 
-def _instrument(main_module) -> dict:
-    """Wrap the stages ``plan`` calls (by their names in ltlplan.planning.plan) with timers.
+def _ltlplan_modules() -> list:
+    return [m for name, m in list(sys.modules.items())
+            if name.split(".")[0] == "ltlplan" and m is not None]
 
-    Nothing in ltlplan is changed: only this process's references are wrapped. The result
-    maps each stage to its accumulated seconds.
+
+def _find_stage(plan_fn, name: str):
+    """Return the function ``plan`` runs as stage ``name``, or None if none is found.
+
+    First the name as ``plan``'s own module sees it, then a function of that name defined in
+    any loaded ltlplan module (a stage may be called from a helper that plan delegates to).
     """
-    spent = dict.fromkeys(PHASES, 0.0)
+    fn = plan_fn.__globals__.get(name)
+    if callable(fn):
+        return fn
+    for mod in _ltlplan_modules():
+        fn = vars(mod).get(name)
+        if callable(fn) and getattr(fn, "__module__", None) == mod.__name__:
+            return fn
+    return None
+
+
+def _instrument(plan_fn) -> tuple[dict, list[str]]:
+    """Wrap the stages ``plan_fn`` runs (``PHASES``) with timers.
+
+    Nothing in ltlplan's files changes: every binding of a stage function in the loaded
+    ltlplan modules (the defining module and each one that imported it by name) is replaced
+    in this process only, so the stage is timed whichever module calls it. Returns the map
+    stage -> accumulated seconds (None for a stage not found: only the total is then
+    meaningful for it) and the names of the stages not found.
+    """
+    spent: dict = dict.fromkeys(PHASES)
+    missing = []
 
     def timed(name, fn):
+        depth = [0]  # a stage calling itself (or re-entering) is counted once
+
         def wrapper(*args, **kwargs):
+            depth[0] += 1
             t = time.perf_counter()
             try:
                 return fn(*args, **kwargs)
             finally:
-                spent[name] += time.perf_counter() - t
+                depth[0] -= 1
+                if depth[0] == 0:
+                    spent[name] += time.perf_counter() - t
+        wrapper.__wrapped__ = fn
         return wrapper
 
     for name in PHASES:
-        if hasattr(main_module, name):
-            setattr(main_module, name, timed(name, getattr(main_module, name)))
-    return spent
+        fn = _find_stage(plan_fn, name)
+        if fn is None:
+            missing.append(name)
+            continue
+        spent[name] = 0.0
+        wrapper = timed(name, fn)
+        for mod in _ltlplan_modules():
+            for attr, value in list(vars(mod).items()):
+                if value is fn:
+                    setattr(mod, attr, wrapper)
+        if plan_fn.__globals__.get(name) is fn:  # plan's module may not be in sys.modules
+            plan_fn.__globals__[name] = wrapper
+    return spent, missing
 
 
 def _child_ltlplan(path: str, formula: str) -> None:
     """Run ``plan`` once in this (fresh) process and print a JSON line."""
     import resource
 
-    import ltlplan.planning.plan
     import numpy  # noqa: F401 - imported before the baseline reading, as plan needs them
     import scipy.sparse.csgraph  # noqa: F401
-    from ltlplan.planning import plan
+    import spot  # noqa: F401 - import Spot and buddy now, not inside the timed call
 
-    from ltlplan.interfaces import spot as spot_tool
-
-    spot_tool._spot()  # import spot and buddy now, not inside the timed call
-    spent = _instrument(ltlplan.planning.plan)
+    plan = find_plan()
+    spent, missing = _instrument(plan)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     t0 = time.perf_counter()
     r = plan(path, formula=formula)
@@ -117,13 +178,14 @@ def _child_ltlplan(path: str, formula: str) -> None:
         "classification": r.classification,
         "cost": r.cost,
         "time_s": elapsed,
-        "timings": r.timings,
+        "timings": dict(getattr(r, "timings", None) or {}),
         "phases": spent,
-        "product": r.product,
-        "grid": r.grid,
-        "prefix_len": len(r.prefix),
-        "suffix_len": len(r.suffix),
-        "waypoints": len(r.waypoints),
+        "missing_phases": missing,
+        "product": dict(getattr(r, "product", None) or {}),
+        "grid": dict(getattr(r, "grid", None) or {}),
+        "prefix_len": len(getattr(r, "prefix", ())),
+        "suffix_len": len(getattr(r, "suffix", ())),
+        "waypoints": len(getattr(r, "waypoints", ())),
         "peak_mib": peak - rss0,
         "base_mib": rss0,
     }))
@@ -220,19 +282,22 @@ def print_table(rows: list[list[str]]) -> None:
 
 
 def print_breakdown(results: dict) -> None:
-    """Print where each ltlplan run's time went, by stage (seconds)."""
+    """Print where each ltlplan run's time went, by stage (seconds; "-" for a stage that
+    could not be found in the package, whose time is then in "other")."""
     head = ["N", "formula", "total", "load", "translate", "grid+labels", "product", "lasso",
             "waypoints", "other"]
-    rows = []
+    stages = ("load_workspace", None, "build_grid", "build_product", "optimal_lasso",
+              "run_waypoints")
+    rows, missing = [], set()
     for (n, name), (lt, _) in results.items():
         if lt.get("status") != "ok" or "phases" not in lt:
             continue
-        ph = lt["phases"]
-        tr = lt["timings"].get("translate", 0.0)
-        other = lt["time_s"] - tr - sum(ph.values())
-        vals = [lt["time_s"], ph["load_workspace"], tr, ph["build_grid"], ph["build_product"],
-                ph["optimal_lasso"], ph["run_waypoints"], other]
-        rows.append([str(n), name] + [f"{v:.3f}" for v in vals])
+        ph = dict(lt["phases"])
+        ph[None] = lt.get("timings", {}).get("translate")
+        missing.update(k for k in stages if ph.get(k) is None)
+        other = lt["time_s"] - sum(ph.get(k) or 0.0 for k in stages)
+        vals = [lt["time_s"], *(ph.get(k) for k in stages), other]
+        rows.append([str(n), name] + [_fmt(v, ".3f") for v in vals])
     if not rows:
         return
     widths = [max(len(head[k]), *(len(r[k]) for r in rows)) for k in range(len(head))]
@@ -240,6 +305,9 @@ def print_breakdown(results: dict) -> None:
     for r in [head] + rows:
         print("  ".join(c.ljust(w) if k == 1 else c.rjust(w)
                         for k, (c, w) in enumerate(zip(r, widths))))
+    if missing:
+        print("stages not found in ltlplan (their time is in 'other'): "
+              + ", ".join(sorted("translate" if k is None else k for k in missing)))
 
 
 def targets(results: dict, names: list[str]) -> list[str]:
@@ -268,10 +336,11 @@ def targets(results: dict, names: list[str]) -> list[str]:
         s = bl["time_s"] / lt["time_s"]
         out.append(f"speed-up {name} at N={n} (largest N both finish): {s:.0f}x >= "
                    f"{TARGET_SPEEDUP:g}x: {'met' if s >= TARGET_SPEEDUP else 'MISSED'}")
-        if "phases" in lt:  # for diagnosis only: the target counts the whole of plan
-            core = lt["time_s"] - lt["phases"]["run_waypoints"]
+        wp = lt.get("phases", {}).get("run_waypoints")
+        if wp is not None:  # for diagnosis only: the target counts the whole of plan
+            core = lt["time_s"] - wp
             out.append(f"    (for diagnosis: {bl['time_s'] / core:.0f}x if plan's waypoint "
-                       f"simplification, {lt['phases']['run_waypoints']:.2f} s, is left out)")
+                       f"simplification, {wp:.2f} s, is left out)")
     return out
 
 
