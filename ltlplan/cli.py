@@ -11,7 +11,43 @@ import click
 
 from ltlplan.exceptions import InputError, LtlplanError
 
-EXIT_BY_CLASS = {"feasible": 0, "infeasible": 1, "possibly_feasible": 3}
+
+class _RegistryChoice(click.Choice):
+    """A choice whose names come from a library registry, read when first needed, so that
+    ``--help`` and start-up do not import the planner."""
+
+    def __init__(self, load) -> None:
+        self._load = load
+        self._names = None
+        super().__init__([])
+
+    @property
+    def choices(self):
+        if self._names is None:
+            self._names = tuple(self._load())
+        return self._names
+
+    @choices.setter
+    def choices(self, value) -> None:
+        pass
+
+
+def _plan_formats():
+    from ltlplan.export.formats import FORMATS
+
+    return FORMATS
+
+
+def _qp_backends():
+    from ltlplan.control import qp
+
+    return qp.backend_names() if hasattr(qp, "backend_names") else qp.BACKENDS
+
+
+def _exit_code(classification: str) -> int:
+    from ltlplan.planning import CLASSES
+
+    return CLASSES[classification]
 
 
 def _stderr(text: str) -> None:
@@ -150,7 +186,7 @@ def check(workspace, spec_file, formula, as_json):
             ("product", f"{d['product']['states']} states, {d['product']['edges']} edges"),
             ("time", f"{d['timings']['total']:.3f} s"),
         ])
-    sys.exit(EXIT_BY_CLASS[result.classification])
+    sys.exit(_exit_code(result.classification))
 
 
 @main.command()
@@ -160,10 +196,8 @@ def check(workspace, spec_file, formula, as_json):
               help="Weight of the suffix cost: cost = prefix + alpha * suffix.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False),
               help="Write the waypoints to this file.")
-@click.option("--format", "fmt",
-              type=click.Choice(["csv", "json", "qgc", "wpl", "geojson", "kml"]),
-              help="Format of -o (default: from the suffix: .csv .json .plan .waypoints "
-                   ".geojson .kml).")
+@click.option("--format", "fmt", type=_RegistryChoice(_plan_formats),
+              help="Format of -o (default: from the suffix, see the README's table).")
 @click.option("--laps", type=click.IntRange(min=1), default=1, show_default=True,
               help="Mission files: times the recurrent suffix is flown (DO_JUMP).")
 @click.option("--end", type=click.Choice(["rtl", "land", "loiter"]), default="rtl",
@@ -177,7 +211,7 @@ def check(workspace, spec_file, formula, as_json):
 def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file, plot_file,
          as_json):
     """The optimal plan: prefix and repeated suffix, as waypoints. Exit codes as check."""
-    from ltlplan.export.plan_file import check_plan_file, plan_format, write_plan
+    from ltlplan.export.formats import check_plan_file, plan_format, write_plan
     from ltlplan.planning import plan as run_plan
     from ltlplan.workspace import load_workspace
 
@@ -219,7 +253,7 @@ def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file,
             ("product", f"{result.product['states']} states, {result.product['edges']} edges"),
             ("time", f"{result.timings['total']:.3f} s"),
         ] + ([("written", output)] if output and result.lasso is not None else []))
-    sys.exit(EXIT_BY_CLASS[result.classification])
+    sys.exit(_exit_code(result.classification))
 
 
 @main.command()
@@ -232,8 +266,8 @@ def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file,
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--noise-scale", type=click.FloatRange(min=0), default=1.0, show_default=True,
               help="Multiplies the workspace's noise; 0 gives the deterministic run.")
-@click.option("--qp", type=click.Choice(["fast", "cvxpy"]), default="fast", show_default=True,
-              help="QP backend: the exact batched solver, or cvxpy with Clarabel.")
+@click.option("--qp", type=_RegistryChoice(_qp_backends), default="fast", show_default=True,
+              help="QP backend, by name (see the README's table).")
 @click.option("--laps", type=click.IntRange(min=1), default=1, show_default=True,
               help="Times a recurrent suffix is flown.")
 @click.option("--no-plots", is_flag=True, help="Skip the PNG figures.")
@@ -242,7 +276,8 @@ def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file,
 def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp, laps,
              no_plots, as_json):
     """Fly the plan in closed loop. Exit 0 success, 5 failed flight, 1/3 as check."""
-    from ltlplan.sim.outputs import write_outputs
+    from ltlplan.export.simulation import write_outputs
+    from ltlplan.plots import save_timeseries, save_trajectories
     from ltlplan.sim.simulate import simulate as run_simulate
 
     progress = None
@@ -265,7 +300,10 @@ def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp
         if bar is not None:
             bar.stop()
     _warn(result.warnings)
-    files = write_outputs(result, out_dir, plots=not no_plots)
+    figures = [] if no_plots else [("trajectory.png", lambda p: save_trajectories(result, p))]
+    if figures and runs == 1:
+        figures.append(("timeseries.png", lambda p: save_timeseries(result, p)))
+    files = write_outputs(result, out_dir, figures)
     summary = {**result.summary(), **files}
     if as_json:
         _print_json(summary)
@@ -281,7 +319,7 @@ def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp
                 rows.append((key, _fmt_value(summary[key])))
         rows.append(("written", ", ".join([files["csv"], *files["plots"]])))
         _summary(f"ltlplan simulate {workspace}", rows)
-    code = EXIT_BY_CLASS[result.classification]
+    code = _exit_code(result.classification)
     if runs == 1 and code == 0 and not result.success:
         code = 5
     sys.exit(code)

@@ -24,7 +24,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ltlplan.exceptions import InputError
-from ltlplan.export.geo import Origin, enu_to_geodetic, geodetic_to_enu
+from ltlplan.export.formats import FORMATS, MissionJob, write_mission
+from ltlplan.export.geo import enu_to_geodetic, geodetic_to_enu
 from ltlplan.export.mission import (
     CMD_DO_JUMP,
     CMD_NAV_LAND,
@@ -32,9 +33,7 @@ from ltlplan.export.mission import (
     CMD_NAV_RETURN_TO_LAUNCH,
     CMD_NAV_TAKEOFF,
     CMD_NAV_WAYPOINT,
-    GEO_FORMATS,
     KML_NS,
-    SUFFIXES,
     MissionSpec,
     geojson_text,
     kml_text,
@@ -42,9 +41,9 @@ from ltlplan.export.mission import (
     qgc_plan_text,
     trajectory_geojson_text,
     wpl_text,
-    write_mission,
 )
 from ltlplan.paths.waypoints import Waypoint
+from ltlplan.workspace import Origin
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)  # PX4 SITL's Zurich home
 ALT = 30.0
@@ -294,7 +293,7 @@ def test_bad_mission_options_are_input_errors():
 
 def test_plan_keys_that_qgroundcontrol_requires(tmp_path):
     out = tmp_path / "m.plan"
-    assert write_mission(out, "qgc", PATROL, spec(laps=3)) == []
+    assert write_mission(out, "qgc", MissionJob(PATROL, spec(laps=3))) == []
     plan = json.loads(out.read_text(encoding="utf-8"))
     assert plan["fileType"] == "Plan" and plan["version"] == 1
     assert isinstance(plan["groundStation"], str)
@@ -359,7 +358,7 @@ def test_mavsdk_is_a_live_oracle(px4):
 
 def test_wpl_layout_that_the_parsers_do_not_enforce(tmp_path):
     out = tmp_path / "m.waypoints"
-    write_mission(out, "wpl", PATROL, spec(laps=2))
+    write_mission(out, "wpl", MissionJob(PATROL, spec(laps=2)))
     raw = out.read_bytes()
     assert b"\r" not in raw and raw.endswith(b"\n")
     lines = raw.decode("utf-8").split("\n")[:-1]
@@ -414,7 +413,7 @@ def _local(lon: float, lat: float, alt: float) -> tuple[float, float, float]:
 
 def test_geojson_points_path_and_amsl_altitudes(tmp_path):
     out = tmp_path / "m.geojson"
-    write_mission(out, "geojson", PATROL, spec())
+    write_mission(out, "geojson", MissionJob(PATROL, spec()))
     doc = json.loads(out.read_text(encoding="utf-8"))
     assert doc["type"] == "FeatureCollection"
     home, *points, path = doc["features"]
@@ -460,7 +459,7 @@ def test_kml_is_well_formed_with_escaped_labels_and_absolute_altitudes(tmp_path)
     nasty = ("a<b", "c&d", "]]>", 'q"uote')
     wps = [Waypoint(0.0, 0.0, nasty, "prefix"), Waypoint(30.0, 40.0, ("goal",), "suffix")]
     out = tmp_path / "m.kml"
-    write_mission(out, "kml", wps, spec())
+    write_mission(out, "kml", MissionJob(wps, spec()))
     root = ET.parse(out).getroot()  # raises on malformed XML
     assert root.tag == f"{K}kml"
     marks = root.iter(f"{K}Placemark")
@@ -485,13 +484,13 @@ def test_kml_is_well_formed_with_escaped_labels_and_absolute_altitudes(tmp_path)
 # ---------------------------------------------------------------- write_mission
 
 
-@pytest.mark.parametrize("fmt", sorted(GEO_FORMATS))
+@pytest.mark.parametrize("fmt", sorted(f.name for f in FORMATS.values() if f.needs_origin))
 def test_geographic_formats_need_an_origin(tmp_path, fmt):
     out = tmp_path / f"m.{fmt}"
     for s in (None, spec(origin=None)):
         with pytest.raises(InputError, match=rf"origin: the '{fmt}' format needs `origin: "
                                              r"\{lat, lon, alt\}` in the workspace"):
-            write_mission(out, fmt, PATROL, s, source="site.yaml")
+            write_mission(out, fmt, MissionJob(PATROL, s))
     assert not out.exists()
 
 
@@ -499,15 +498,17 @@ def test_write_mission_returns_path_prefixed_warnings_and_local_formats_need_no_
     tmp_path,
 ):
     out = tmp_path / "m.plan"
-    warnings = write_mission(out, "qgc", TO_GOAL, spec(), formula="F G goal", aps=APS,
-                             labels_along=no_letters, home_labels=("base",))
+    warnings = write_mission(out, "qgc", MissionJob(TO_GOAL, spec(), formula="F G goal",
+                                                    aps=APS, labels_along=no_letters,
+                                                    home_labels=("base",)))
     assert len(warnings) == 1 and warnings[0].startswith(f"{out}: end: rtl would break")
     last = json.loads(out.read_text())["mission"]["items"][-1]
     assert last["command"] == CMD_NAV_LOITER_UNLIM
     csv_out = tmp_path / "m.csv"
-    assert write_mission(csv_out, "csv", TO_GOAL, None) == []
+    assert write_mission(csv_out, "csv", MissionJob(TO_GOAL)) == []
     assert csv_out.read_text().startswith("x,y,labels,phase")
-    assert set(SUFFIXES.values()) == GEO_FORMATS
+    assert {f.suffix for f in FORMATS.values()} == {".csv", ".json", ".plan", ".waypoints",
+                                                     ".geojson", ".kml"}
 
 
 # ---------------------------------------------------------------- a real plan

@@ -14,7 +14,7 @@ from click.testing import CliRunner
 
 from ltlplan.cli import main
 from ltlplan.control.controller import NOMINAL, ControlLaw
-from ltlplan.sim.outputs import trajectory_csv
+from ltlplan.export.simulation import trajectory_csv
 from ltlplan.sim.simulate import FlightPlan, fly, simulate
 from ltlplan.workspace import load_workspace, workspace_from_dict
 

@@ -7,8 +7,12 @@ import math
 import os
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ltlplan.exceptions import InputError
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 
 def json_safe(value):
@@ -36,17 +40,60 @@ def write_atomic(path: str | Path, text: str) -> Path:
 
     A reader never sees a half-written file, and a failure leaves no file behind.
     """
-    path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    if not directory.is_dir():
-        raise InputError(f"{path}: the folder {directory} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+    with Staging() as stage:
+        stage.text(path, text)
+        stage.commit()
+    return Path(path)
+
+
+class Staging:
+    """Outputs written to temporary names, renamed into place together once all are complete.
+
+    A failure before :meth:`commit` leaves every output location as it was.
+
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with Staging() as stage:
+    ...     _ = stage.text(d / "a.txt", "hello")
+    ...     stage.commit()
+    >>> (d / "a.txt").read_text()
+    'hello'
+    """
+
+    def __init__(self) -> None:
+        self._pending: list[tuple[Path, Path]] = []
+
+    def path(self, final: str | Path) -> Path:
+        """Return a temporary path beside ``final`` (same suffix) for a writer to fill."""
+        final = Path(final)
+        directory = final.parent if str(final.parent) else Path(".")
+        if not directory.is_dir():
+            raise InputError(f"{final}: the folder {directory} does not exist")
+        fd, tmp = tempfile.mkstemp(prefix=f".{final.stem}.", suffix=final.suffix, dir=directory)
+        os.close(fd)
+        self._pending.append((Path(tmp), final))
+        return Path(tmp)
+
+    def text(self, final: str | Path, text: str) -> Path:
+        """Stage ``text`` for ``final``; return ``final``."""
+        with open(self.path(final), "w", encoding="utf-8", newline="") as fh:
             fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+        return Path(final)
+
+    def commit(self) -> None:
+        """Rename every staged file into place."""
+        mask = os.umask(0)
+        os.umask(mask)
+        for tmp, final in self._pending:
+            os.chmod(tmp, 0o666 & ~mask)
+            os.replace(tmp, final)
+        self._pending.clear()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for tmp, _ in self._pending:
+            if tmp.exists():
+                tmp.unlink()
+        self._pending.clear()

@@ -11,8 +11,6 @@ from __future__ import annotations
 from ltlplan.exceptions import MissingDependencyError
 from ltlplan.workspace import Origin
 
-__all__ = ["Origin", "enu_to_geodetic", "geodetic_to_enu"]
-
 #: Decimal places written for latitude and longitude: 1e-7 degree is about 1.1 cm, the
 #: resolution of MAVLink's degE7 integers.
 LATLON_DECIMALS = 7

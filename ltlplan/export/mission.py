@@ -40,15 +40,13 @@ import re
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 from ltlplan.exceptions import InputError
-from ltlplan.export.files import dumps, write_atomic
-from ltlplan.export.geo import LATLON_DECIMALS, Origin, latlon, latlon_many
+from ltlplan.export.files import dumps
+from ltlplan.export.geo import LATLON_DECIMALS, latlon, latlon_many
 from ltlplan.paths.waypoints import Waypoint
+from ltlplan.workspace import Origin
 
-GEO_FORMATS = {"qgc", "wpl", "geojson", "kml"}
-SUFFIXES = {".plan": "qgc", ".waypoints": "wpl", ".geojson": "geojson", ".kml": "kml"}
 ENDINGS = ("rtl", "land", "loiter")
 MAX_LAPS = 1000
 
@@ -141,7 +139,8 @@ class MissionSpec:
             raise TypeError(f"origin must be an Origin or None, got {type(self.origin).__name__}")
 
 
-def _origin_of(spec: MissionSpec | None, fmt: str | None, source: str = "") -> Origin:
+def require_origin(spec: MissionSpec | None, fmt: str | None, source: str = "") -> Origin:
+    """Return the mission's origin; without one, an InputError naming ``source``."""
     if spec is None or spec.origin is None:
         where = f"{source}: " if source else ""
         what = f"the '{fmt}' format needs" if fmt else "mission files need"
@@ -246,7 +245,7 @@ def mission_items(
     >>> items[-1].role, warnings[0].split(":")[0]
     ('loiter', 'end')
     """
-    origin = _origin_of(spec, None)
+    origin = require_origin(spec, None)
     _, suffix = _split(waypoints)
     end, warnings = _check_ending(waypoints, spec, formula, aps, labels_along, home_labels)
 
@@ -396,7 +395,7 @@ def _dedupe(points) -> list[tuple[float, float]]:
 
 def _features(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy, fmt: str):
     """Return (home, [(waypoint, lat, lon)], path [(lat, lon)]) for the map formats."""
-    origin = _origin_of(spec, fmt)
+    origin = require_origin(spec, fmt)
     _split(waypoints)
     home = latlon(*spec.home_xy, origin)
     coords = latlon_many([(w.x, w.y) for w in waypoints], origin)
@@ -469,7 +468,7 @@ def trajectory_geojson_text(xy_array, spec: MissionSpec) -> str:
     """
     import numpy as np
 
-    origin = _origin_of(spec, "geojson")
+    origin = require_origin(spec, "geojson")
     pts = np.asarray(xy_array, dtype=float)
     if pts.ndim != 2 or pts.shape[1] < 2 or len(pts) == 0:
         raise ValueError(f"the trajectory must be an (n >= 1, 2) array, got shape {pts.shape}")
@@ -563,54 +562,3 @@ def kml_text(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy=None) -> 
     ET.indent(root)
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             + ET.tostring(root, encoding="unicode") + "\n")
-
-
-def write_mission(
-    path: str | Path,
-    fmt: str,
-    waypoints: Sequence[Waypoint],
-    spec: MissionSpec | None,
-    *,
-    formula=None,
-    aps: Sequence[str] = (),
-    labels_along: LabelsAlong | None = None,
-    home_labels: Sequence[str] = (),
-    path_xy=None,
-    source: str = "",
-) -> list[str]:
-    """Write the waypoints to ``path`` atomically in ``fmt``; return the warnings.
-
-    ``fmt`` is one of :data:`GEO_FORMATS` (qgc, wpl, geojson, kml) or ``csv``/``json``
-    (local metres, ``spec`` unused). ``formula``, ``aps``, ``labels_along`` and
-    ``home_labels`` check the mission ending (qgc, wpl; see :func:`mission_items`),
-    ``path_xy`` is the drawn path (geojson, kml). A geographic format without
-    ``spec.origin`` is an :class:`InputError` naming ``source`` (the workspace) when given.
-    Each warning starts with ``path``.
-
-    >>> import tempfile, os
-    >>> spec = MissionSpec(Origin(47.397742, 8.545594, 488.0), 30.0, (0.0, 0.0))
-    >>> out = os.path.join(tempfile.mkdtemp(), "m.plan")
-    >>> write_mission(out, "qgc", [Waypoint(5.0, 0.0, ("goal",), "suffix")], spec,
-    ...               formula="F goal")
-    []
-    """
-    if fmt in ("csv", "json"):
-        from ltlplan.export.waypoints import write_waypoints
-
-        write_waypoints(path, waypoints, fmt)
-        return []
-    if fmt not in GEO_FORMATS:
-        known = ", ".join(["csv", "json", *sorted(GEO_FORMATS)])
-        raise InputError(f"--format: unknown format {fmt!r}; known: {known}")
-    _origin_of(spec, fmt, source or str(path))
-    warnings: list[str] = []
-    if fmt in ("qgc", "wpl"):
-        items, warnings = mission_items(waypoints, spec, formula, aps, labels_along,
-                                        home_labels)
-        text = qgc_plan_text(items, spec) if fmt == "qgc" else wpl_text(items, spec)
-    elif fmt == "geojson":
-        text = geojson_text(waypoints, spec, path_xy)
-    else:
-        text = kml_text(waypoints, spec, path_xy)
-    write_atomic(path, text)
-    return [f"{path}: {w}" for w in warnings]

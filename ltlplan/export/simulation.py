@@ -1,13 +1,16 @@
-"""Files of a simulation: trajectory CSV, per-run CSV, plots; all written atomically."""
+"""Files of a simulation: trajectory CSV, per-run CSV, the flown GeoJSON and the figures the
+caller draws; all written together, atomically."""
 
 from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ltlplan.exceptions import InputError
-from ltlplan.export.files import write_atomic
+from ltlplan.export.files import Staging
+from ltlplan.export.mission import MissionSpec, trajectory_geojson_text
 from ltlplan.geometry import labels_at
 from ltlplan.sim.dynamics import wrap_angle
 from ltlplan.sim.simulate import MODE_NAMES, SimResult, clearances
@@ -54,31 +57,32 @@ def runs_csv(result: SimResult) -> str:
     return buf.getvalue()
 
 
-def write_outputs(result: SimResult, out_dir: str | Path, plots: bool = True) -> dict:
-    """Write the simulation's files into ``out_dir``; return their paths by kind."""
+def write_outputs(result: SimResult, out_dir: str | Path,
+                  figures: Sequence[tuple[str, Callable[[Path], object]]] = ()) -> dict:
+    """Write the simulation's files into ``out_dir``; return their paths by kind.
+
+    ``figures`` are ``(file name, draw)`` pairs, ``draw(path)`` writing one figure (see
+    :mod:`ltlplan.plots`). Every file is complete before the first is renamed into place.
+    """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: -o: exists and is not a folder; name a folder")
     out.mkdir(parents=True, exist_ok=True)
     files: dict = {"csv": None, "plots": []}
-    if len(result.metrics) == 1:
-        files["csv"] = str(write_atomic(out / "trajectory.csv", trajectory_csv(result)))
-    else:
-        files["csv"] = str(write_atomic(out / "runs.csv", runs_csv(result)))
-    ws = result.workspace
-    if ws.origin is not None and ws.altitude is not None:
-        from ltlplan.export.mission import MissionSpec, trajectory_geojson_text
-
-        spec = MissionSpec(ws.origin, ws.altitude, ws.start[:2])
-        n = int(result.rollouts.steps[0])
-        files["geojson"] = str(write_atomic(
-            out / "trajectory.geojson",
-            trajectory_geojson_text(result.rollouts.states[:n, 0, :2], spec)))
-    if plots:
-        from ltlplan.plots import save_timeseries, save_trajectories
-
-        files["plots"].append(str(save_trajectories(result, out / "trajectory.png")))
+    with Staging() as stage:
         if len(result.metrics) == 1:
-            files["plots"].append(str(save_timeseries(result, out / "timeseries.png")))
+            files["csv"] = str(stage.text(out / "trajectory.csv", trajectory_csv(result)))
+        else:
+            files["csv"] = str(stage.text(out / "runs.csv", runs_csv(result)))
+        ws = result.workspace
+        if ws.origin is not None and ws.altitude is not None:
+            spec = MissionSpec(ws.origin, ws.altitude, ws.start[:2])
+            n = int(result.rollouts.steps[0])
+            files["geojson"] = str(stage.text(
+                out / "trajectory.geojson",
+                trajectory_geojson_text(result.rollouts.states[:n, 0, :2], spec)))
+        for name, draw in figures:
+            draw(stage.path(out / name))
+            files["plots"].append(str(out / name))
+        stage.commit()
     return files
-
