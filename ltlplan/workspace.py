@@ -138,6 +138,8 @@ class Workspace:
     controller: Controller = field(default_factory=Controller)
     origin: Origin | None = None
     altitude: float | None = None
+    #: where each AP was defined (``regions[2].name``), for messages about a name
+    name_keys: dict[str, str] = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def aps(self) -> list[str]:
@@ -218,10 +220,6 @@ class _Reader:
         self.names[value] = where
         if value == OBS:
             raise self.fail(where, "'obs' is reserved: it is the union of all obstacles")
-        from ltlplan.interfaces.spot import name_is_plain_ap
-
-        if not name_is_plain_ap(value):
-            raise self.fail(where, f"Spot does not read {value!r} as a proposition; rename it")
         return value
 
     def dataclass_block(self, value: Any, where: str, cls):
@@ -471,7 +469,7 @@ def workspace_from_dict(data: Any, path: str = "<workspace>") -> Workspace:
     if inspections:
         out["regions"] = out.get("regions", ()) + _inspection_regions(
             r, inspections, out.get("obstacles", ()))
-    ws = Workspace(path=path, **out)
+    ws = Workspace(path=path, name_keys=dict(r.names), **out)
     _validate(r, ws)
     return ws
 

@@ -233,8 +233,9 @@ def test_base_ws_unchanged():
 @pytest.mark.parametrize("name", ["xor", "first_match"])
 @pytest.mark.parametrize("where", ["regions", "obstacles"])
 def test_accepted_name_is_usable_in_a_formula(name, where):
-    """A name must either be refused at load time (naming the key), or be usable as an AP:
-    Spot's parser treats `xor` and `first_match` as operators inside a formula."""
+    """A name must be refused (naming the key) when the workspace is loaded or planned with,
+    or be usable as an AP: Spot's parser treats `xor` and `first_match` as operators inside a
+    formula."""
     if where == "regions":
         data = ws_dict(regions=[{"name": name, "rect": {"min": [5, 3], "max": [6, 4]}}])
         formula = f"G !obs & F {name}"
@@ -248,4 +249,8 @@ def test_accepted_name_is_usable_in_a_formula(name, where):
         return
     from ltlplan.planning import plan
 
-    plan(ws, formula=formula)  # must not raise "cannot parse the LTL formula"
+    try:
+        plan(ws, formula=formula)
+    except InputError as err:
+        assert f"{where}[0].name" in str(err).splitlines()[0]
+        assert "cannot parse" not in str(err)

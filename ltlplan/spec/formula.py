@@ -38,12 +38,22 @@ def read_spec_file(path: str | Path) -> str:
     return body
 
 
+def check_names(ws: Workspace) -> None:
+    """Raise InputError, naming the key, for a workspace name that Spot reads as an operator
+    inside a formula (``xor``, ``first_match``): such a name could never be used as an AP."""
+    for name in ws.aps:
+        if not spot_tool.name_is_plain_ap(name):
+            where = ws.name_keys.get(name, "name")
+            raise InputError(f"{ws.path}: {where}: Spot does not read {name!r} as a "
+                             "proposition; rename it")
+
+
 def resolve_spec(
     ws: Workspace, formula: str | None = None, spec_file: str | Path | None = None
 ) -> Spec:
     """Return the mission formula: ``formula``, else ``spec_file``, else the workspace's.
 
-    Every AP must be defined by the workspace.
+    Every AP must be defined by the workspace, and every workspace name readable as an AP.
 
     >>> from ltlplan.workspace import workspace_from_dict
     >>> ws = workspace_from_dict({"bounds": {"x": [0, 2], "y": [0, 2]},
@@ -53,6 +63,7 @@ def resolve_spec(
     """
     if formula is not None and spec_file is not None:
         raise InputError("--formula and --spec: give one of them, not both")
+    check_names(ws)
     if formula is not None:
         text, source = formula, "--formula"
     elif spec_file is not None:
