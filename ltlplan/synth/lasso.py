@@ -61,14 +61,14 @@ def optimal_lasso(product: Product, alpha: float = 1.0) -> tuple[Lasso | None, S
     order of their bound, and only an inexact one needs its own Dijkstra, bounded by what
     could still beat the best lasso so far.
 
-    >>> from ltlplan.interfaces.spot import parse_formula, translate
+    >>> from ltlplan.spec.automaton import buchi
     >>> from ltlplan.workspace import workspace_from_dict
     >>> from ltlplan.transys.grid import build_grid
     >>> from ltlplan.transys.product import build_product
     >>> ws = workspace_from_dict({"bounds": {"x": [0, 3], "y": [0, 1]},
     ...     "grid": {"resolution": 1, "connectivity": 4}, "start": {"x": 0.5, "y": 0.5},
     ...     "regions": [{"name": "a", "rect": {"min": [2, 0], "max": [3, 1]}}]})
-    >>> p = build_product(build_grid(ws), translate(parse_formula("G F a & G F !a")))
+    >>> p = build_product(build_grid(ws), buchi("G F a & G F !a"))
     >>> lasso, _ = optimal_lasso(p)
     >>> lasso.prefix_cost, lasso.suffix_cost
     (2.0, 2.0)
@@ -82,31 +82,12 @@ def optimal_lasso(product: Product, alpha: float = 1.0) -> tuple[Lasso | None, S
     candidates = np.flatnonzero(reachable & product.accepting_mask)
     candidates = candidates[np.argsort(dist[candidates], kind="stable")]
     reachable_accepting = len(candidates)
-    indptr, indices, data = matrix.indptr, matrix.indices, matrix.data
-    best: tuple[float, int, list[int], float] | None = None
-    # a zero-cost hover loop is the cheapest cycle there is: the first in prefix order wins
-    for a in candidates:
-        row = slice(indptr[a], indptr[a + 1])
-        if np.any((indices[row] == a) & (data[row] == 0.0)):
-            best = (float(dist[a]), int(a), [int(a)], 0.0)
-            break
+    best = _hover_lasso(matrix, candidates, dist)
     if best is not None:
         candidates = candidates[dist[candidates] < best[0]]
     searches = 0
     if len(candidates):
-        back_dist, back_pred, source = dijkstra(
-            matrix.T.tocsr(), directed=True, indices=candidates, return_predecessors=True,
-            min_only=True,
-        )
-        bounds = np.full(len(candidates), np.inf)
-        via = np.full(len(candidates), -1)
-        for k, a in enumerate(candidates):
-            row = slice(indptr[a], indptr[a + 1])
-            if row.start == row.stop:
-                continue
-            closing = data[row] + back_dist[indices[row]]
-            m = int(np.argmin(closing))
-            bounds[k], via[k] = closing[m], indices[row][m]
+        bounds, via, source, back_pred = _closing_bounds(matrix, candidates)
         totals = dist[candidates] + alpha * bounds
         for k in np.argsort(totals, kind="stable"):
             a = int(candidates[k])
@@ -134,6 +115,40 @@ def optimal_lasso(product: Product, alpha: float = 1.0) -> tuple[Lasso | None, S
     _, a, cycle, cycle_cost = best
     prefix = _path(pred, init, a)[:-1]
     return Lasso(tuple(prefix), tuple(cycle), float(dist[a]), float(cycle_cost), alpha), stats
+
+
+def _hover_lasso(matrix, candidates: np.ndarray, dist: np.ndarray):
+    """Return the best lasso closed by a zero-cost hover loop, or None.
+
+    Such a loop is the cheapest cycle there is: the first candidate in prefix order wins.
+    """
+    indptr, indices, data = matrix.indptr, matrix.indices, matrix.data
+    for a in candidates:
+        row = slice(indptr[a], indptr[a + 1])
+        if np.any((indices[row] == a) & (data[row] == 0.0)):
+            return (float(dist[a]), int(a), [int(a)], 0.0)
+    return None
+
+
+def _closing_bounds(matrix, candidates: np.ndarray):
+    """Return, per candidate, a lower bound on its cycle (its cheapest move out plus the way
+    back to the nearest candidate), the move that attains it, and the reversed search's
+    sources and predecessors (the bound is exact where that source is the candidate)."""
+    indptr, indices, data = matrix.indptr, matrix.indices, matrix.data
+    back_dist, back_pred, source = dijkstra(
+        matrix.T.tocsr(), directed=True, indices=candidates, return_predecessors=True,
+        min_only=True,
+    )
+    bounds = np.full(len(candidates), np.inf)
+    via = np.full(len(candidates), -1)
+    for k, a in enumerate(candidates):
+        row = slice(indptr[a], indptr[a + 1])
+        if row.start == row.stop:
+            continue
+        closing = data[row] + back_dist[indices[row]]
+        m = int(np.argmin(closing))
+        bounds[k], via[k] = closing[m], indices[row][m]
+    return bounds, via, source, back_pred
 
 
 def _cycle_search(product: Product, a: int, alpha: float, prefix: float, best):
