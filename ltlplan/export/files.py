@@ -69,6 +69,8 @@ class Staging:
         directory = final.parent if str(final.parent) else Path(".")
         if not directory.is_dir():
             raise InputError(f"{final}: the folder {directory} does not exist")
+        if final.is_dir():
+            raise InputError(f"{final}: is a folder; remove it or write elsewhere")
         fd, tmp = tempfile.mkstemp(prefix=f".{final.stem}.", suffix=final.suffix, dir=directory)
         os.close(fd)
         self._pending.append((Path(tmp), final))
