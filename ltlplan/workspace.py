@@ -6,6 +6,7 @@ there and one more field on :class:`Workspace`. Every error names the file and t
 
 from __future__ import annotations
 
+import codecs
 import difflib
 import math
 import re
@@ -22,40 +23,86 @@ NAME_RE = re.compile(r"[a-z_][a-z0-9_]*\Z")
 
 
 @dataclass(frozen=True)
+class Domain:
+    """The values a parameter may take: a number above ``gt`` (or at least ``ge``), at most
+    ``le``, an integer when ``integer``; or one of ``choices`` for a word.
+
+    >>> Domain(gt=0).describe()
+    'a number > 0'
+    """
+
+    gt: float | None = None
+    ge: float | None = None
+    le: float | None = None
+    integer: bool = False
+    choices: tuple[str, ...] = ()
+
+    def describe(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        bounds = [f"> {self.gt:g}" if self.gt is not None else "",
+                  f">= {self.ge:g}" if self.ge is not None else "",
+                  f"<= {self.le:g}" if self.le is not None else ""]
+        what = "a whole number" if self.integer else "a number"
+        return " ".join([what, " and ".join(b for b in bounds if b)]).strip()
+
+    def admits(self, value: Any) -> bool:
+        if self.choices:
+            return value in self.choices
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return False
+        return (math.isfinite(value)
+                and (not self.integer or float(value).is_integer())
+                and (self.gt is None or value > self.gt)
+                and (self.ge is None or value >= self.ge)
+                and (self.le is None or value <= self.le))
+
+
+def param(default: Any, **domain: Any) -> Any:
+    """A dataclass field with its default and its :class:`Domain`, checked by the reader."""
+    return field(default=default, metadata={"domain": Domain(**domain)})
+
+
+POSITIVE = {"gt": 0.0}
+NONNEGATIVE = {"ge": 0.0}
+
+
+@dataclass(frozen=True)
 class Vehicle:
     """Unicycle limits and the look-ahead distance of the barrier point."""
 
-    v_max: float = 1.0
-    omega_max: float = 2.0
-    lookahead: float = 0.2
+    v_max: float = param(1.0, **POSITIVE)
+    omega_max: float = param(2.0, **POSITIVE)
+    # the look-ahead map J(theta) is singular at l = 0: no barrier would see omega
+    lookahead: float = param(0.2, **POSITIVE)
 
 
 @dataclass(frozen=True)
 class Noise:
     """White-noise intensities of w_x, w_y, w_theta (per square-root second)."""
 
-    sigma: tuple[float, float, float] = (0.02, 0.02, 0.01)
+    sigma: tuple[float, float, float] = param((0.02, 0.02, 0.01), **NONNEGATIVE)
 
 
 @dataclass(frozen=True)
 class Controller:
     """Closed-loop parameters (see the README's controller section)."""
 
-    dt: float = 0.02
-    t_max: float = 60.0
-    alpha: float = 1.0
-    rho: float = 0.05
-    k_attr: float = 1.0
-    eta: float = 0.5
-    influence: float = 1.5
-    blend: str = "hard"
-    k1: float = 1.0
-    k2: float = 100.0
-    waypoint_tolerance: float = 0.3
-    stall_window: float = 2.0
-    stall_distance: float = 0.05
-    delta: float = 0.3
-    hold_time: float = 1.0
+    dt: float = param(0.02, **POSITIVE)
+    t_max: float = param(60.0, **POSITIVE)
+    alpha: float = param(1.0, **POSITIVE)
+    rho: float = param(0.05, **NONNEGATIVE)
+    k_attr: float = param(1.0, **POSITIVE)
+    eta: float = param(0.5, **NONNEGATIVE)
+    influence: float = param(1.5, **NONNEGATIVE)
+    blend: str = param("hard", choices=("hard", "smooth"))
+    k1: float = param(1.0, **POSITIVE)
+    k2: float = param(100.0, **POSITIVE)
+    waypoint_tolerance: float = param(0.3, **POSITIVE)
+    stall_window: float = param(2.0, **POSITIVE)
+    stall_distance: float = param(0.05, **NONNEGATIVE)
+    delta: float = param(0.3, **NONNEGATIVE)
+    hold_time: float = param(1.0, **NONNEGATIVE)
 
 
 def _finite(value, key: str) -> float:
@@ -223,22 +270,26 @@ class _Reader:
         return value
 
     def dataclass_block(self, value: Any, where: str, cls):
-        known = [f.name for f in fields(cls)]
-        data = self.mapping(value, where, known)
+        """Read a block of parameters, each checked against the domain declared on its field."""
+        specs = {f.name: f.metadata["domain"] for f in fields(cls)}
+        data = self.mapping(value, where, list(specs))
         out = {}
         for key, raw in data.items():
             default = getattr(cls(), key)
-            if isinstance(default, str):
-                out[key] = raw
-            elif isinstance(default, tuple):
+            domain = specs[key]
+            if isinstance(default, tuple):
                 if not isinstance(raw, list) or len(raw) != len(default):
                     raise self.fail(f"{where}.{key}", f"expected a list of {len(default)} numbers")
-                out[key] = tuple(
-                    self.number(v, f"{where}.{key}[{i}]", minimum=0) for i, v in enumerate(raw)
-                )
+                out[key] = tuple(self.param(v, f"{where}.{key}[{i}]", domain)
+                                 for i, v in enumerate(raw))
             else:
-                out[key] = self.number(raw, f"{where}.{key}", minimum=0)
+                out[key] = self.param(raw, f"{where}.{key}", domain)
         return cls(**out)
+
+    def param(self, value: Any, where: str, domain: Domain) -> Any:
+        if not domain.admits(value):
+            raise self.fail(where, f"must be {domain.describe()}, got {value!r}")
+        return value if domain.choices else float(value)
 
 
 def _read_bounds(r: _Reader, value, out: dict) -> None:
@@ -343,7 +394,7 @@ def _read_inspections(r: _Reader, value, out: dict) -> None:
 
 
 def _inspection_regions(r: _Reader, items: list, obstacles) -> tuple[Region, ...]:
-    lines = {o.name: o for o in obstacles if len(o.core) > 1}
+    lines = {o.name: o for o in obstacles if not o.is_point}
     regions = []
     keys = ["name", "line", "from", "to", "standoff", "side", "width"]
     for k, item in enumerate(items):
@@ -360,6 +411,11 @@ def _inspection_regions(r: _Reader, items: list, obstacles) -> tuple[Region, ...
             raise r.fail(f"{where}", f"need 0 <= from < to <= 1, got from {lo}, to {hi}")
         standoff = r.number(d["standoff"], f"{where}.standoff", minimum=0, strict=True)
         width = r.number(d["width"], f"{where}.width", minimum=0, strict=True)
+        if standoff - width / 2 < line.safety_radius:
+            raise r.fail(f"{where}.standoff",
+                         f"the corridor's inner edge ({standoff - width / 2:g} m from the line) "
+                         f"lies within the line's clearance {line.safety_radius:g} m; "
+                         "increase standoff or reduce width")
         side = d.get("side", "right")
         if side not in ("left", "right"):
             raise r.fail(f"{where}.side", f"must be 'left' or 'right', got {side!r}")
@@ -396,6 +452,16 @@ def _read_spec(r: _Reader, value, out: dict) -> None:
     out["spec"] = value
 
 
+#: The workspace format versions this reader knows.
+VERSIONS = (1,)
+
+
+def _read_version(r: _Reader, value, out: dict) -> None:
+    if isinstance(value, bool) or value not in VERSIONS:
+        known = ", ".join(str(v) for v in VERSIONS)
+        raise r.fail("version", f"unknown workspace version {value!r}; known: {known}")
+
+
 def _read_name(r: _Reader, value, out: dict) -> None:
     out["name"] = None if value is None else str(value)
 
@@ -407,6 +473,7 @@ def _block(cls, key):
 
 
 _READERS = {
+    "version": _read_version,
     "name": _read_name,
     "bounds": _read_bounds,
     "grid": _read_grid,
@@ -446,9 +513,12 @@ def _validate(r: _Reader, ws: Workspace) -> None:
                 f"({x:g}, {y:g}) is {d:.3g} m from '{o.name}', inside its safety radius "
                 f"{o.safety_radius:g}; move the start",
             )
-    blend = ws.controller.blend
-    if blend not in ("hard", "smooth"):
-        raise r.fail("controller.blend", f"must be 'hard' or 'smooth', got {blend!r}")
+    c = ws.controller
+    if c.dt > c.t_max:
+        raise r.fail("controller.dt", f"the step {c.dt:g} s is longer than t_max {c.t_max:g} s")
+    if c.stall_window < c.dt:
+        raise r.fail("controller.stall_window",
+                     f"{c.stall_window:g} s is shorter than one step (dt {c.dt:g} s)")
 
 
 def workspace_from_dict(data: Any, path: str = "<workspace>") -> Workspace:
@@ -460,6 +530,8 @@ def workspace_from_dict(data: Any, path: str = "<workspace>") -> Workspace:
     (2, 2)
     """
     r = _Reader(path)
+    if isinstance(data, dict) and "version" in data:
+        _read_version(r, data["version"], {})  # before anything a later version may change
     r.mapping(data, "", list(_READERS), required=_REQUIRED)
     out: dict[str, Any] = {}
     for key, reader in _READERS.items():  # fixed order: lines before inspections
@@ -474,16 +546,60 @@ def workspace_from_dict(data: Any, path: str = "<workspace>") -> Workspace:
     return ws
 
 
+_BOMS = ((codecs.BOM_UTF32_LE, "utf-32"), (codecs.BOM_UTF32_BE, "utf-32"),
+         (codecs.BOM_UTF8, "utf-8-sig"), (codecs.BOM_UTF16_LE, "utf-16"),
+         (codecs.BOM_UTF16_BE, "utf-16"))
+
+
+def decode_text(raw: bytes, path: str) -> str:
+    """Return a text file's contents: UTF-8 with or without a BOM, or UTF-16/32 with a BOM
+    (PowerShell's ``>`` writes UTF-16); anything else is an InputError.
+
+    >>> decode_text("a: 1".encode("utf-16"), "w.yaml")
+    'a: 1'
+    """
+    encoding = next((enc for bom, enc in _BOMS if raw.startswith(bom)), "utf-8")
+    try:
+        text = raw.decode(encoding)
+    except UnicodeDecodeError:
+        text = None
+    if text is None or "\x00" in text:
+        raise InputError(f"{path}: not a text file (expected YAML in UTF-8, or UTF-16/32 with "
+                         "a byte-order mark)")
+    return text
+
+
+class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """libyaml's safe loader where present (sites with hundreds of obstacles load 10x
+    faster), refusing a key given twice in one mapping instead of keeping the last."""
+
+
+def _unique_mapping(loader, node, deep=False):
+    seen: dict = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        line = key_node.start_mark.line + 1
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r} (lines {seen[key]} and {line})",
+                key_node.start_mark)
+        seen[key] = line
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
 def load_workspace(path: str | Path) -> Workspace:
     """Return the :class:`Workspace` in a YAML file; any problem is an :class:`InputError`."""
     path = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        raw = Path(path).read_bytes()
     except OSError as err:
         raise InputError(f"{path}: cannot read the workspace: {err.strerror}") from None
+    text = decode_text(raw, path)
     try:
-        # libyaml's loader when present: sites with hundreds of obstacles load 10x faster
-        data = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+        data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark else "YAML"
