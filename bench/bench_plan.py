@@ -58,15 +58,18 @@ def find_plan():
     candidates = [lambda: ltlplan.plan]
     for mod in ("ltlplan.planning", "ltlplan.planning.plan", "ltlplan.main"):
         candidates.append(lambda mod=mod: importlib.import_module(mod).plan)
+    errors = []
     for get in candidates:
         try:
             fn = get()
-        except (ImportError, AttributeError):
+        except (ImportError, AttributeError) as exc:
+            errors.append(f"{type(exc).__name__}: {exc}")
             continue
         if callable(fn):
             return fn
+    # the first error is usually the cause (a module of the package failing to import)
     raise ImportError("no plan() found in ltlplan (tried ltlplan.plan, ltlplan.planning, "
-                      "ltlplan.main)")
+                      f"ltlplan.main): {'; '.join(dict.fromkeys(errors))}")
 
 
 def source_digest() -> str:

@@ -17,8 +17,9 @@ side imports its own ``ltlplan`` and runs its own bench scripts (``<tree>/bench/
 Before measuring, each tree is warmed up (its numba kernels loaded, or compiled into its cache
 on first use, ~25 s), and the import of each tree's ``ltlplan`` is checked. It prints one table:
 benchmark, unit, base median, current median, ratio current/base, whether that ratio is within
-``--tolerance`` (10 %, issue 7's quality bar) and which side is faster, the relative spread
-(max - min over median) of each side's runs and the count of runs that succeeded. It also
+``--tolerance`` (10 %, issue 7's quality bar) and which side is faster, the ratio of the best
+runs (the least disturbed on a shared machine), the relative spread (max - min over median)
+of each side's runs and the count of runs that succeeded. It also
 says whether either tree's sources changed during the run (the tree is edited concurrently)
 and why runs failed. Exit code 0 when every benchmark is within the tolerance, else 1 (2 when
 a tree does not import its own ltlplan).
@@ -221,10 +222,10 @@ def _spread(values: list[float]) -> str:
 def table(jobs: list[Job], base: Side, current: Side, repeat: int, tolerance: float) -> list:
     """Return the table's rows (header first), one per metric."""
     rows = [["benchmark", "unit", "base median", "current median", "current/base",
-             f"within ±{tolerance:.0%}", "spread base/cur", "runs ok base/cur"]]
+             f"within ±{tolerance:.0%}", "best ratio", "spread base/cur", "runs ok base/cur"]]
     for metric in (m for job in jobs for m in job.metrics):
         b, c = base.values.get(metric.name, []), current.values.get(metric.name, [])
-        row = [metric.name, metric.unit, "-", "-", "-", "NOT MEASURED",
+        row = [metric.name, metric.unit, "-", "-", "-", "NOT MEASURED", "-",
                f"{_spread(b)} / {_spread(c)}", f"{len(b)}/{repeat} {len(c)}/{repeat}"]
         if b:
             row[2] = _fmt(statistics.median(b), metric.unit)
@@ -233,6 +234,9 @@ def table(jobs: list[Job], base: Side, current: Side, repeat: int, tolerance: fl
         if b and c:
             ratio = statistics.median(c) / statistics.median(b)
             row[4], row[5] = f"{ratio:.3f}", _verdict(metric, ratio, tolerance)
+            # on a shared machine the best run is the one least disturbed by other work
+            best = max if metric.higher_is_better else min
+            row[6] = f"{best(c) / best(b):.3f}"
         rows.append(row)
     return rows
 
@@ -266,6 +270,7 @@ def report(jobs: list[Job], base: Side, current: Side, args) -> bool:
     print_table(rows)
     print()
     print("ratio = current median / base median (times: lower is better; rates: higher); "
+          "best ratio = the same for each side's best run; spread = (max - min) / median; "
           f"{args.repeat} interleaved fresh-process runs per side")
     for label, side in (("base", base), ("current", current)):
         digests = sorted(side.digests)
