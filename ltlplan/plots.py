@@ -1,68 +1,42 @@
 """Figures: the site with the plan and the flown path (as the paper's Figure 1), and time
-series of the closed loop. matplotlib is imported here only, and only when a plot is made."""
+series of the closed loop.
+
+Figures are :class:`matplotlib.figure.Figure` objects rendered straight to a file: no pyplot,
+no backend switch, so importing or calling this module leaves an application's matplotlib
+state alone. Every shape draws itself (the shape protocol's ``draw``).
+"""
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 
-import numpy as np
+from matplotlib.figure import Figure
 
-from ltlplan.geometry import Disc, Polygon, Rect
+from ltlplan.sim.simulate import clearances
 from ltlplan.workspace import Workspace
 
+#: The suffixes of an inspection corridor's end parts (``span1_start`` of ``span1``).
+_PART_SUFFIXES = ("_start", "_end")
 
-def _pyplot():
-    import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+def _is_part(name: str, names: set[str]) -> bool:
+    """True for the end part of another region (drawn, but its name would crowd that one's)."""
+    return any(name.endswith(s) and name[: -len(s)] in names for s in _PART_SUFFIXES)
 
 
 def draw_site(ax, ws: Workspace) -> None:
     """Draw bounds, obstacles (filled, safety margins dashed) and regions on ``ax``."""
-    from matplotlib.patches import Circle, Rectangle
-
     xmin, xmax, ymin, ymax = ws.bounds
     for ob in ws.obstacles:
-        if len(ob.core) == 1:
-            ax.add_patch(Circle(ob.center, ob.radius, color="tab:red", alpha=0.8, lw=0))
-            ax.add_patch(Circle(ob.center, ob.safety_radius, fill=False, ls="--",
-                                color="tab:red", lw=1.2))
-            ax.annotate(ob.name, ob.center, ha="center", va="center", fontsize=7,
-                        color="white")
-        else:
-            from matplotlib.patches import Polygon as PolygonPatch
-
-            band = ob.shape.buffer(ob.safety_radius)
-            ax.add_patch(PolygonPatch(np.asarray(band.exterior.coords), fill=False, ls="--",
-                                      color="tab:orange", lw=1.0))
-            xs, ys = zip(*ob.core)
-            ax.plot(xs, ys, color="tab:orange", lw=2.5)
-            ax.annotate(ob.name, ob.core[0], fontsize=7, color="tab:orange",
-                        xytext=(4, 4), textcoords="offset points")
+        ob.draw(ax)
+    names = {region.name for region in ws.regions}
     for region in ws.regions:
-        shape = region.shape
-        if isinstance(shape, Disc):
-            patch = Circle(shape.center, shape.radius, color="tab:green", alpha=0.3)
-        elif isinstance(shape, Rect):
-            patch = Rectangle(shape.min, shape.max[0] - shape.min[0],
-                              shape.max[1] - shape.min[1], color="tab:green", alpha=0.3)
-        elif isinstance(shape, Polygon):
-            from matplotlib.patches import Polygon as PolygonPatch
-
-            for ring in shape.outlines():
-                ax.add_patch(PolygonPatch(ring, color="tab:green", alpha=0.2))
-            if region.name.endswith(("_start", "_end")):
-                continue
-            patch = None
-        else:
-            continue
-        if patch is not None:
-            ax.add_patch(patch)
-        ax.annotate(region.name, region.interior_point(), ha="center", va="center",
-                    fontsize=8, color="darkgreen")
+        region.shape.draw(ax, color="tab:green")
+        if not _is_part(region.name, names):
+            ax.annotate(region.name, region.interior_point(), ha="center", va="center",
+                        fontsize=8, color="darkgreen")
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal")
@@ -71,9 +45,9 @@ def draw_site(ax, ws: Workspace) -> None:
 
 
 def _site_figure(ws: Workspace):
-    plt = _pyplot()
     xmin, xmax, ymin, ymax = ws.bounds
-    fig, ax = plt.subplots(figsize=(7, 7 * (ymax - ymin) / (xmax - xmin) + 0.5))
+    fig = Figure(figsize=(7, 7 * (ymax - ymin) / (xmax - xmin) + 0.5))
+    ax = fig.subplots()
     draw_site(ax, ws)
     return fig, ax
 
@@ -124,14 +98,12 @@ def save_plan(result, path: str | Path) -> Path:
 
 def save_timeseries(result, path: str | Path, k: int = 0) -> Path:
     """Save h_min, v, omega and lambda of rollout ``k`` against time as a PNG."""
-    from ltlplan.sim.simulate import clearances
-
-    plt = _pyplot()
     rolls = result.rollouts
     n = int(rolls.steps[k])
     t = rolls.t[:n]
     h_safe, _ = clearances(result.workspace, rolls.states[:n, k, :2])
-    fig, axes = plt.subplots(4, 1, figsize=(7, 7), sharex=True)
+    fig = Figure(figsize=(7, 7))
+    axes = fig.subplots(4, 1, sharex=True)
     series = [(h_safe, "h_min [m]"), (rolls.v[:n, k], "v [m/s]"),
               (rolls.omega[:n, k], "omega [rad/s]"), (rolls.lam[:n, k], "lambda")]
     for ax, (values, label) in zip(axes, series):
@@ -144,11 +116,8 @@ def save_timeseries(result, path: str | Path, k: int = 0) -> Path:
     return _save(fig, path)
 
 
-def _save(fig, path: str | Path) -> Path:
-    import os
-    import tempfile
-
-    plt = _pyplot()
+def _save(fig: Figure, path: str | Path) -> Path:
+    """Write the figure as a PNG at ``path``, whole or not at all; return the path."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
     os.close(fd)
@@ -156,7 +125,6 @@ def _save(fig, path: str | Path) -> Path:
         fig.savefig(tmp, dpi=120, bbox_inches="tight")
         os.replace(tmp, path)
     finally:
-        plt.close(fig)
         if os.path.exists(tmp):
             os.unlink(tmp)
     return path

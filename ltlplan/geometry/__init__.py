@@ -1,36 +1,11 @@
-"""Shapes of a site and the one set of geometric functions every stage calls (see
-:mod:`ltlplan.geometry.shapes`)."""
+"""Shapes of a site behind one protocol (:mod:`ltlplan.geometry.shapes`) and the labels the
+stages read from them (:mod:`ltlplan.geometry.labels`).
 
-from ltlplan.geometry.shapes import (
-    OBS,
-    Disc,
-    Obstacle,
-    Polygon,
-    Rect,
-    Region,
-    corridor,
-    deepest_point,
-    label_matrix,
-    label_sets_sparse,
-    labels_at,
-    line_length,
-    point_segment_distance,
-    segment_samples,
-)
+The public names of both modules (their ``__all__``) are the package's, so a shape added to
+``shapes.py`` is ``ltlplan.geometry.<Name>`` without editing this file. The compiled formulas
+(:mod:`ltlplan.geometry.compiled`) are imported explicitly, by the loop only, so that planning
+never pays for numba.
+"""
 
-__all__ = [
-    "OBS",
-    "Disc",
-    "Obstacle",
-    "Polygon",
-    "Rect",
-    "Region",
-    "corridor",
-    "deepest_point",
-    "label_matrix",
-    "label_sets_sparse",
-    "labels_at",
-    "line_length",
-    "point_segment_distance",
-    "segment_samples",
-]
+from ltlplan.geometry.labels import *
+from ltlplan.geometry.shapes import *

@@ -1,29 +1,55 @@
-"""Shapes of a site and the one set of geometric functions every stage calls.
+"""Shapes of a site, behind one protocol that every stage calls.
 
-The same functions label grid cells, build the controller's barrier functions, check flown
-trajectories and draw plots, so that the planner and the closed loop never disagree about
-where an obstacle or a region is.
+Every shape is one class that knows, for points given as an (n, 2) array:
+
+- ``contains(points)``: a boolean mask, vectorised with numpy;
+- ``distance_and_normal(points)``: a distance and its unit gradient per point (to the core for
+  an :class:`Obstacle`; signed, negative inside, to the boundary for every other shape);
+- ``bounds``: the box ``(xmin, ymin, xmax, ymax)`` holding every contained point (a property);
+- ``geometry``: the shape as a shapely geometry (exact segment distances, intersections);
+- ``draw(ax, **style)``: how it is drawn on a matplotlib Axes.
+
+Region shapes (:class:`RegionShape`: :class:`Disc`, :class:`Rect`, :class:`Polygon`,
+:class:`Corridor`) also give ``kernel_data()`` for the compiled loop and ``interior_point()``
+for a flight target. Labels, waypoint checks, the trace check and plots use only this
+protocol, so a new region shape is one subclass of :class:`RegionShape` (and its tests): its
+``kernel_data()`` defaults to :data:`KIND_PYTHON`, which the compiled loop decides by calling
+back into Python.
 
 Obstacles are a *core* (a point for a tower, a polyline for a conductor) with a physical
 radius and a safety radius around it; a point is inside the obstacle's AP when its distance to
-the core is strictly less than the radius in force. Regions are closed shapes (boundary
-included).
+the core is strictly less than the radius in force (the shape :meth:`Obstacle.zone`). Regions
+are closed shapes (boundary included).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
 from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
+from shapely.geometry.polygon import orient
 from shapely.ops import polylabel, substring
 
+__all__ = [
+    "KIND_DISC", "KIND_POLYGON", "KIND_PYTHON", "KIND_RECT", "Corridor", "Disc", "KeepOut",
+    "Obstacle", "Polygon", "Rect", "Region", "RegionShape", "Shape", "corridor",
+    "deepest_point", "line_length", "point_segment_distance", "segment_samples",
+]
+
 #: How the compiled loop tests containment in a region shape (``kernel_data``'s kind): by the
-#: numbers of a disc or a rectangle, by a polygon's edges, or by asking Python (shapely).
+#: numbers of a disc or a rectangle, by a polygon's edges, or by asking Python (``contains``).
 KIND_DISC, KIND_RECT, KIND_POLYGON, KIND_PYTHON = 0, 1, 2, 3
 _NO_EDGES = np.zeros((0, 4))
+_NO_ROW = (0.0, 0.0, 0.0, 0.0)
+#: The normal given where the gradient is undefined (on a core, on a boundary).
+_FALLBACK_NORMAL = np.array([1.0, 0.0])
+
+Box = tuple[float, float, float, float]
+KernelData = tuple[int, tuple[float, float, float, float], np.ndarray]
 
 
 def _as_points(points) -> np.ndarray:
@@ -66,13 +92,289 @@ def segment_samples(p, qs: np.ndarray, step: float) -> tuple[np.ndarray, np.ndar
     return p + t[:, None] * (qs[owner] - p), starts
 
 
+def _unit(diff: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Return ``diff / dist`` row by row, the fallback normal where ``dist`` is 0."""
+    safe = np.where(dist > 0, dist, 1.0)
+    return np.where(dist[:, None] > 0, diff / safe[:, None], _FALLBACK_NORMAL)
+
+
+# ================================================================ the protocol
+
+
+class Shape(ABC):
+    """What every shape of a site knows (see the module's docstring).
+
+    An abstract base rather than a duck-typed protocol: a subclass that leaves one of these
+    out cannot be instantiated, so no stage ever meets a shape it cannot label or draw.
+    """
+
+    @property
+    @abstractmethod
+    def bounds(self) -> Box:
+        """The box (xmin, ymin, xmax, ymax) holding every point the shape contains."""
+
+    @abstractmethod
+    def contains(self, points) -> np.ndarray:
+        """Return a boolean mask of the points (n, 2) inside the shape."""
+
+    @abstractmethod
+    def distance_and_normal(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """Return per point a distance (n,) and its unit gradient (n, 2)."""
+
+    #: The shape as a shapely geometry (exact segment distances, intersections, the trace
+    #: check's common part of regions): a property, or a dataclass field, of every shape. Not
+    #: abstract because a dataclass field cannot override an abstract property.
+    geometry: object
+
+    @abstractmethod
+    def draw(self, ax, **style) -> None:
+        """Draw the shape on a matplotlib Axes; ``style`` overrides the patch defaults."""
+
+
+class RegionShape(Shape):
+    """A closed region shape (boundary included), the shape of a :class:`Region`.
+
+    ``distance_and_normal`` is the signed distance to the boundary (negative inside) and its
+    gradient (pointing outward); the default is shapely's exact distance to ``geometry``.
+    """
+
+    def kernel_data(self) -> KernelData:
+        """Return (kind, row, edges): the shape as the compiled containment test takes it.
+
+        The default, :data:`KIND_PYTHON`, has the loop ask :meth:`contains`: correct for any
+        shape, slower than a compiled kind.
+        """
+        return KIND_PYTHON, _NO_ROW, _NO_EDGES
+
+    def interior_point(self) -> tuple[float, float]:
+        """A point deep inside the shape (a flight target that is surely in the region)."""
+        return deepest_point(self.geometry)
+
+    def distance_and_normal(self, points) -> tuple[np.ndarray, np.ndarray]:
+        pts = _as_points(points)
+        geoms = shapely.points(pts)
+        boundary = self.geometry.boundary
+        dist = shapely.distance(geoms, boundary)
+        nearest = shapely.get_coordinates(shapely.shortest_line(geoms, boundary))
+        nearest = nearest.reshape(-1, 2, 2)[:, 1]
+        sign = np.where(self.contains(pts), -1.0, 1.0)
+        return sign * dist, sign[:, None] * _unit(pts - nearest, dist)
+
+
+def _patch_style(style: dict, **defaults) -> dict:
+    return {**defaults, **style}
+
+
+# ================================================================ region shapes
+
+
 @dataclass(frozen=True)
-class Obstacle:
+class Disc(RegionShape):
+    """A closed disc."""
+
+    center: tuple[float, float]
+    radius: float
+
+    def contains(self, points) -> np.ndarray:
+        pts = _as_points(points)
+        return np.hypot(*(pts - np.asarray(self.center)).T) <= self.radius
+
+    def distance_and_normal(self, points) -> tuple[np.ndarray, np.ndarray]:
+        pts = _as_points(points)
+        diff = pts - np.asarray(self.center, dtype=float)
+        dist = np.hypot(diff[:, 0], diff[:, 1])
+        return dist - self.radius, _unit(diff, dist)
+
+    def interior_point(self) -> tuple[float, float]:
+        return self.center
+
+    @property
+    def geometry(self):
+        return Point(self.center).buffer(self.radius, quad_segs=32)
+
+    def kernel_data(self) -> KernelData:
+        row = (float(self.center[0]), float(self.center[1]), float(self.radius), 0.0)
+        return KIND_DISC, row, _NO_EDGES
+
+    @property
+    def bounds(self) -> Box:
+        r = self.radius
+        return (self.center[0] - r, self.center[1] - r, self.center[0] + r, self.center[1] + r)
+
+    def draw(self, ax, **style) -> None:
+        from matplotlib.patches import Circle
+
+        ax.add_patch(Circle(self.center, self.radius, **_patch_style(style, alpha=0.3)))
+
+
+@dataclass(frozen=True)
+class Rect(RegionShape):
+    """A closed axis-aligned rectangle."""
+
+    min: tuple[float, float]
+    max: tuple[float, float]
+
+    def contains(self, points) -> np.ndarray:
+        pts = _as_points(points)
+        lo, hi = np.asarray(self.min), np.asarray(self.max)
+        return np.all((pts >= lo) & (pts <= hi), axis=1)
+
+    def interior_point(self) -> tuple[float, float]:
+        return ((self.min[0] + self.max[0]) / 2, (self.min[1] + self.max[1]) / 2)
+
+    @property
+    def geometry(self):
+        return shapely.box(self.min[0], self.min[1], self.max[0], self.max[1])
+
+    def kernel_data(self) -> KernelData:
+        row = (float(self.min[0]), float(self.min[1]), float(self.max[0]), float(self.max[1]))
+        return KIND_RECT, row, _NO_EDGES
+
+    @property
+    def bounds(self) -> Box:
+        return (*self.min, *self.max)
+
+    def draw(self, ax, **style) -> None:
+        from matplotlib.patches import Rectangle
+
+        w, h = self.max[0] - self.min[0], self.max[1] - self.min[1]
+        ax.add_patch(Rectangle(self.min, w, h, **_patch_style(style, alpha=0.3)))
+
+
+@dataclass(frozen=True)
+class Polygon(RegionShape):
+    """A closed polygon (boundary inclusive), possibly with holes or in several parts."""
+
+    geometry: object  # a shapely Polygon or MultiPolygon
+
+    @classmethod
+    def from_points(cls, points) -> Polygon:
+        """Return the polygon with the given corners, in order."""
+        return cls(ShapelyPolygon(points))
+
+    def contains(self, points) -> np.ndarray:
+        pts = _as_points(points)
+        return shapely.intersects_xy(self.geometry, pts[:, 0], pts[:, 1])
+
+    def kernel_data(self) -> KernelData:
+        """Return (kind, row, edges): every ring's edges (x0, y0, x1, y1) and, in ``row[0]``,
+        the coordinate scale; a geometry the compiled test cannot read is left to Python."""
+        geom = self.geometry
+        if not (geom.geom_type in ("Polygon", "MultiPolygon") and not geom.is_empty
+                and geom.is_valid):
+            return KIND_PYTHON, _NO_ROW, _NO_EDGES
+        edges, scale = [], 0.0
+        for part in shapely.get_parts(geom):
+            for ring in shapely.get_rings(part):
+                xy = shapely.get_coordinates(ring)
+                scale = max(scale, float(np.abs(xy).max()))
+                edges.append(np.hstack([xy[:-1], xy[1:]]))
+        return KIND_POLYGON, (scale, 0.0, 0.0, 0.0), np.vstack(edges).reshape(-1, 4)
+
+    @property
+    def bounds(self) -> Box:
+        return tuple(self.geometry.bounds)
+
+    def draw(self, ax, **style) -> None:
+        # lighter than a disc or rectangle: a corridor's band overlaps its end parts
+        style = _patch_style(style, alpha=0.2)
+        for part in shapely.get_parts(self.geometry):
+            if part.geom_type == "Polygon":
+                ax.add_patch(_polygon_patch(part, **style))
+            else:  # a geometry that is no area still shows where it is
+                for piece in shapely.get_parts(part):
+                    xy = shapely.get_coordinates(piece)
+                    ax.plot(xy[:, 0], xy[:, 1], color=style.get("color"))
+
+
+def _polygon_patch(part, **style):
+    """Return a matplotlib patch of a shapely Polygon, its holes left open."""
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path
+
+    # holes wind against the exterior, so matplotlib's nonzero fill leaves them open
+    part = orient(part, 1.0)
+    rings = [part.exterior, *part.interiors]
+    verts = np.vstack([np.asarray(r.coords) for r in rings])
+    codes = np.concatenate([[Path.MOVETO] + [Path.LINETO] * (len(r.coords) - 2)
+                            + [Path.CLOSEPOLY] for r in rings])
+    return PathPatch(Path(verts, codes), **style)
+
+
+def corridor(line, start: float, stop: float, standoff: float, width: float, side: str):
+    """Return the one-sided offset band of a polyline's stretch as a shapely geometry.
+
+    The band holds the points at distance ``standoff`` +- ``width``/2 from the stretch
+    between the lengths ``start`` < ``stop`` (metres along the line), on the ``side`` seen
+    walking from the line's first point to its last.
+
+    >>> band = corridor([(0, 0), (10, 0)], 0.0, 10.0, 3.0, 1.0, "right")
+    >>> [round(v, 6) for v in band.bounds], round(band.area, 6)
+    ([0.0, -3.5, 10.0, -2.5], 10.0)
+    """
+    stretch = substring(LineString(line), start, stop)
+    sign = 1.0 if side == "left" else -1.0
+    outer = stretch.buffer(sign * (standoff + width / 2), single_sided=True, cap_style="flat")
+    inner = stretch.buffer(sign * (standoff - width / 2), single_sided=True, cap_style="flat")
+    return outer.difference(inner) if standoff > width / 2 else outer
+
+
+@dataclass(frozen=True)
+class Corridor(Polygon):
+    """An inspection corridor: the band :func:`corridor` of a line's stretch, a polygon that
+    remembers the line, the stretch (metres along the line), stand-off, width and side.
+
+    >>> c = Corridor(((0.0, 0.0), (10.0, 0.0)), 2.0, 8.0, 3.0, 1.0, "right")
+    >>> c.bounds, c.midline().tolist()
+    ((2.0, -3.5, 8.0, -2.5), [[2.0, -3.0], [8.0, -3.0]])
+    >>> c.head().bounds
+    (2.0, -3.5, 3.0, -2.5)
+    """
+
+    geometry: object = field(init=False, repr=False, compare=False)
+    line: tuple[tuple[float, float], ...]
+    start: float
+    stop: float
+    standoff: float
+    width: float
+    side: str = "right"
+
+    def __post_init__(self) -> None:
+        # plain tuples: the corridor stays hashable and compares by value
+        object.__setattr__(self, "line", tuple((float(x), float(y)) for x, y in self.line))
+        band = corridor(self.line, self.start, self.stop, self.standoff, self.width, self.side)
+        object.__setattr__(self, "geometry", band)
+
+    def midline(self) -> np.ndarray:
+        """Return the points (n, 2) of the stretch's offset at the stand-off: the corridor's
+        middle, the line to fly along it."""
+        stretch = substring(LineString(self.line), self.start, self.stop)
+        sign = 1.0 if self.side == "left" else -1.0
+        return shapely.get_coordinates(shapely.offset_curve(stretch, sign * self.standoff))
+
+    def head(self) -> Corridor:
+        """Return the first ``width`` metres of the corridor (where an inspection begins)."""
+        return Corridor(self.line, self.start, self.start + self.width, self.standoff,
+                        self.width, self.side)
+
+    def tail(self) -> Corridor:
+        """Return the last ``width`` metres of the corridor (where an inspection ends)."""
+        return Corridor(self.line, self.stop - self.width, self.stop, self.standoff,
+                        self.width, self.side)
+
+
+# ================================================================ obstacles
+
+
+@dataclass(frozen=True)
+class Obstacle(Shape):
     """An obstacle: points within ``radius`` of its core collide, within ``safety_radius``
     are unsafe.
 
     ``core`` is one point (a tower, a tree) or a polyline (a conductor). ``relaxable`` is
-    False for a live conductor, whose clearance is never traded for feasibility.
+    False for a live conductor, whose clearance is never traded for feasibility. As a
+    :class:`Shape`, an obstacle is its zone under the safety radius; its distance and normal
+    are to the core (the barrier functions' distance).
     """
 
     name: str
@@ -83,6 +385,7 @@ class Obstacle:
 
     @property
     def center(self) -> tuple[float, float]:
+        """The core's first point (a tower's position)."""
         return self.core[0]
 
     @property
@@ -104,170 +407,143 @@ class Obstacle:
     def distance(self, points) -> np.ndarray:
         """Return the distance from each point to the obstacle's core."""
         pts = _as_points(points)
-        if len(self.core) == 1:
-            return np.hypot(*(pts - np.asarray(self.core[0])).T)
-        return np.min(
-            [point_segment_distance(pts, a, b) for a, b in zip(self.core, self.core[1:])], axis=0
-        )
+        segs = self.segments()
+        dist = point_segment_distance(pts, segs[0, :2], segs[0, 2:])
+        for seg in segs[1:]:
+            dist = np.minimum(dist, point_segment_distance(pts, seg[:2], seg[2:]))
+        return dist
 
     def distance_and_normal(self, points) -> tuple[np.ndarray, np.ndarray]:
         """Return the distance to the core and its gradient (unit, pointing away), per point.
 
         At a polyline's joints the nearest point jumps from one segment to the next; the
-        gradient is that of the nearest segment, which is the distance's gradient wherever
-        it has one.
+        gradient is that of the first nearest segment, which is the distance's gradient
+        wherever it has one. On the core itself the normal is (1, 0).
         """
         pts = _as_points(points)
-        if len(self.core) == 1:
-            nearest = np.broadcast_to(np.asarray(self.core[0], dtype=float), pts.shape)
-        else:
-            best = np.full(len(pts), np.inf)
-            nearest = np.zeros_like(pts)
-            for a, b in zip(self.core, self.core[1:]):
-                a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-                ab = b - a
-                t = np.clip((pts - a) @ ab / float(ab @ ab), 0.0, 1.0)
-                cand = a + t[:, None] * ab
-                d = np.hypot(*(pts - cand).T)
-                closer = d < best
-                best = np.where(closer, d, best)
-                nearest = np.where(closer[:, None], cand, nearest)
+        best = np.full(len(pts), np.inf)
+        nearest = np.zeros_like(pts)
+        for seg in self.segments():
+            a, ab = seg[:2], seg[2:] - seg[:2]
+            denom = float(ab @ ab)
+            t = np.clip((pts - a) @ ab / denom, 0.0, 1.0) if denom > 0 else np.zeros(len(pts))
+            cand = a + t[:, None] * ab
+            d = np.hypot(*(pts - cand).T)
+            closer = d < best
+            best = np.where(closer, d, best)
+            nearest = np.where(closer[:, None], cand, nearest)
         diff = pts - nearest
         dist = np.hypot(diff[:, 0], diff[:, 1])
-        safe = np.where(dist > 0, dist, 1.0)
-        normal = np.where(dist[:, None] > 0, diff / safe[:, None], np.array([1.0, 0.0]))
-        return dist, normal
-
-    def bounds(self, relaxed: bool = False) -> tuple[float, float, float, float]:
-        """The box (xmin, ymin, xmax, ymax) holding every point inside the radius in force."""
-        core = np.asarray(self.core)
-        r = self.keep_out(relaxed)
-        return (*(core.min(axis=0) - r), *(core.max(axis=0) + r))
+        return dist, _unit(diff, dist)
 
     def keep_out(self, relaxed: bool = False) -> float:
         """Return the radius in force: the physical one when relaxed (and relaxable)."""
         return self.radius if relaxed and self.relaxable else self.safety_radius
 
+    def zone(self, relaxed: bool = False) -> KeepOut:
+        """Return the shape where the obstacle's AP holds under the radius in force."""
+        return KeepOut(self, self.keep_out(relaxed))
+
     def contains(self, points, relaxed: bool = False) -> np.ndarray:
         """Return a mask of the points strictly inside the radius in force."""
         return self.distance(points) < self.keep_out(relaxed)
 
-    def barrier(self, points) -> np.ndarray:
-        """Return h = distance to the core minus the safety radius (h >= 0 is safe)."""
-        return self.distance(points) - self.safety_radius
+    @property
+    def bounds(self) -> Box:
+        """The box holding every point inside either radius (the larger zone's box)."""
+        return KeepOut(self, max(self.radius, self.safety_radius)).bounds
 
-    def segment_distance(self, p, q) -> float:
-        """Return the least distance from the segment ``p``-``q`` to the core (exact)."""
-        if len(self.core) == 1:
-            return float(point_segment_distance([self.core[0]], p, q)[0])
-        return float(shapely.distance(self.shape, LineString([p, q])))
+    @property
+    def geometry(self):
+        """The core as a shapely geometry (a Point or a LineString)."""
+        return Point(self.core[0]) if self.is_point else LineString(self.core)
 
     @property
     def shape(self):
-        """The core as a shapely geometry (a Point or a LineString)."""
-        return Point(self.core[0]) if len(self.core) == 1 else LineString(self.core)
+        """The core as a shapely geometry; an older name of :attr:`geometry`."""
+        return self.geometry
+
+    def draw(self, ax, **style) -> None:
+        """Draw the obstacle: a tower filled to its radius, its safety radius dashed and its
+        name inside; a conductor as a thick line in its dashed clearance band, named at its
+        first point. ``style`` may set the ``color``."""
+        if self.is_point:
+            color = style.get("color", "tab:red")
+            KeepOut(self, self.radius).draw(ax, color=color, alpha=0.8, lw=0)
+            self.zone().draw(ax, fill=False, ls="--", color=color, lw=1.2)
+            ax.annotate(self.name, self.center, ha="center", va="center", fontsize=7,
+                        color="white")
+            return
+        color = style.get("color", "tab:orange")
+        self.zone().draw(ax, fill=False, ls="--", color=color, lw=1.0)
+        core = np.asarray(self.core, dtype=float)
+        ax.plot(core[:, 0], core[:, 1], color=color, lw=2.5)
+        ax.annotate(self.name, self.core[0], fontsize=7, color=color, xytext=(4, 4),
+                    textcoords="offset points")
 
 
 @dataclass(frozen=True)
-class Disc:
-    """A closed disc."""
+class KeepOut(Shape):
+    """The open zone within ``radius`` of an obstacle's core: where its AP holds.
 
-    center: tuple[float, float]
+    Its distance is signed to the zone's boundary (the core distance minus the radius), so
+    ``h = -distance`` is the barrier function of the radius.
+    """
+
+    obstacle: Obstacle
     radius: float
 
     def contains(self, points) -> np.ndarray:
-        pts = _as_points(points)
-        return np.hypot(*(pts - np.asarray(self.center)).T) <= self.radius
+        return self.obstacle.distance(points) < self.radius
 
-    def interior_point(self) -> tuple[float, float]:
-        """A point deep inside the shape (a flight target that is surely in the region)."""
-        return self.center
+    def distance_and_normal(self, points) -> tuple[np.ndarray, np.ndarray]:
+        dist, normal = self.obstacle.distance_and_normal(points)
+        return dist - self.radius, normal
+
+    @property
+    def bounds(self) -> Box:
+        core = np.asarray(self.obstacle.core, dtype=float).reshape(-1, 2)
+        lo, hi = core.min(axis=0) - self.radius, core.max(axis=0) + self.radius
+        return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
 
     @property
     def geometry(self):
-        return Point(self.center).buffer(self.radius, quad_segs=32)
+        return self.obstacle.geometry.buffer(self.radius)
 
-    def kernel_data(self) -> tuple[int, tuple[float, float, float, float], np.ndarray]:
-        """Return (kind, row, edges): the disc as the compiled containment test takes it."""
-        row = (float(self.center[0]), float(self.center[1]), float(self.radius), 0.0)
-        return KIND_DISC, row, _NO_EDGES
+    def draw(self, ax, **style) -> None:
+        from matplotlib.patches import Circle
+        from matplotlib.patches import Polygon as PolygonPatch
 
-    @property
-    def bounds(self) -> tuple[float, float, float, float]:
-        r = self.radius
-        return (self.center[0] - r, self.center[1] - r, self.center[0] + r, self.center[1] + r)
+        if self.obstacle.is_point:
+            ax.add_patch(Circle(self.obstacle.center, self.radius, **style))
+        else:
+            ax.add_patch(PolygonPatch(np.asarray(self.geometry.exterior.coords), **style))
 
 
-@dataclass(frozen=True)
-class Rect:
-    """A closed axis-aligned rectangle."""
-
-    min: tuple[float, float]
-    max: tuple[float, float]
-
-    def contains(self, points) -> np.ndarray:
-        pts = _as_points(points)
-        lo, hi = np.asarray(self.min), np.asarray(self.max)
-        return np.all((pts >= lo) & (pts <= hi), axis=1)
-
-    def interior_point(self) -> tuple[float, float]:
-        """A point deep inside the shape (a flight target that is surely in the region)."""
-        return ((self.min[0] + self.max[0]) / 2, (self.min[1] + self.max[1]) / 2)
-
-    @property
-    def geometry(self):
-        return shapely.box(self.min[0], self.min[1], self.max[0], self.max[1])
-
-    def kernel_data(self) -> tuple[int, tuple[float, float, float, float], np.ndarray]:
-        """Return (kind, row, edges): the rectangle as the compiled containment test takes it."""
-        row = (float(self.min[0]), float(self.min[1]), float(self.max[0]), float(self.max[1]))
-        return KIND_RECT, row, _NO_EDGES
-
-    @property
-    def bounds(self) -> tuple[float, float, float, float]:
-        return (*self.min, *self.max)
+# ================================================================ regions
 
 
 @dataclass(frozen=True)
-class Polygon:
-    """A closed polygon (boundary inclusive), possibly with holes or in several parts."""
+class Region:
+    """A named region; its name is an AP true at the points of its shape."""
 
-    geometry: object  # a shapely Polygon or MultiPolygon
+    name: str
+    shape: RegionShape
 
-    @classmethod
-    def from_points(cls, points) -> Polygon:
-        return cls(ShapelyPolygon(points))
+    def __post_init__(self) -> None:
+        if not isinstance(self.shape, RegionShape):
+            raise TypeError(f"region {self.name!r}: {type(self.shape).__name__} is not a "
+                            "RegionShape")
 
     def contains(self, points) -> np.ndarray:
-        pts = _as_points(points)
-        return shapely.intersects_xy(self.geometry, pts[:, 0], pts[:, 1])
-
-    def interior_point(self) -> tuple[float, float]:
-        return deepest_point(self.geometry)
-
-    def kernel_data(self) -> tuple[int, tuple[float, float, float, float], np.ndarray]:
-        """Return (kind, row, edges): every ring's edges (x0, y0, x1, y1) and, in ``row[0]``,
-        the coordinate scale; a geometry the compiled test cannot read is left to Python."""
-        geom = self.geometry
-        if not (geom.geom_type in ("Polygon", "MultiPolygon") and not geom.is_empty
-                and geom.is_valid):
-            return KIND_PYTHON, (0.0, 0.0, 0.0, 0.0), _NO_EDGES
-        edges, scale = [], 0.0
-        for part in shapely.get_parts(geom):
-            for ring in shapely.get_rings(part):
-                xy = shapely.get_coordinates(ring)
-                scale = max(scale, float(np.abs(xy).max()))
-                edges.append(np.hstack([xy[:-1], xy[1:]]))
-        return KIND_POLYGON, (scale, 0.0, 0.0, 0.0), np.vstack(edges).reshape(-1, 4)
+        return self.shape.contains(points)
 
     @property
-    def bounds(self) -> tuple[float, float, float, float]:
-        return tuple(self.geometry.bounds)
+    def bounds(self) -> Box:
+        return self.shape.bounds
 
-    def outlines(self) -> list[np.ndarray]:
-        """The exterior rings, as (n, 2) arrays (for plots)."""
-        parts = getattr(self.geometry, "geoms", [self.geometry])
-        return [np.asarray(part.exterior.coords) for part in parts]
+    def interior_point(self) -> tuple[float, float]:
+        return self.shape.interior_point()
 
 
 def deepest_point(geometry) -> tuple[float, float]:
@@ -282,102 +558,6 @@ def deepest_point(geometry) -> tuple[float, float]:
     return (round(p.x, 9), round(p.y, 9))
 
 
-def corridor(line, start: float, stop: float, standoff: float, width: float, side: str):
-    """Return the one-sided offset band of a polyline's stretch as a shapely geometry.
-
-    The band holds the points at distance ``standoff`` +- ``width``/2 from the stretch
-    between the lengths ``start`` < ``stop`` (metres along the line), on the ``side`` seen
-    walking from the line's first point to its last.
-
-    >>> band = corridor([(0, 0), (10, 0)], 0.0, 10.0, 3.0, 1.0, "right")
-    >>> [round(v, 6) for v in band.bounds], round(band.area, 6)
-    ([0.0, -3.5, 10.0, -2.5], 10.0)
-    """
-    stretch = substring(LineString(line), start, stop)
-    sign = 1.0 if side == "left" else -1.0
-    outer = stretch.buffer(sign * (standoff + width / 2), single_sided=True, cap_style="flat")
-    inner = stretch.buffer(sign * (standoff - width / 2), single_sided=True, cap_style="flat")
-    return outer.difference(inner) if standoff > width / 2 else outer
-
-
 def line_length(points) -> float:
     """Return the length of a polyline."""
     return float(LineString(points).length)
-
-
-@dataclass(frozen=True)
-class Region:
-    """A named region; its name is an AP true at the points of its shape."""
-
-    name: str
-    shape: Disc | Rect | Polygon
-
-    def contains(self, points) -> np.ndarray:
-        return self.shape.contains(points)
-
-    @property
-    def bounds(self) -> tuple[float, float, float, float]:
-        return self.shape.bounds
-
-    def interior_point(self) -> tuple[float, float]:
-        return self.shape.interior_point()
-
-
-OBS = "obs"
-
-
-def _in_box(pts: np.ndarray, box) -> np.ndarray:
-    return np.flatnonzero((pts[:, 0] >= box[0]) & (pts[:, 1] >= box[1])
-                          & (pts[:, 0] <= box[2]) & (pts[:, 1] <= box[3]))
-
-
-def label_sets_sparse(obstacles, regions, points, relaxed: bool = False,
-                      candidates=None) -> dict[str, np.ndarray]:
-    """Return, per AP, the sorted indices of the points where it holds.
-
-    Each shape is evaluated only on the points inside its bounding box: ``candidates(box)``
-    returns their indices (by default a scan of all points; a grid passes its index window).
-    The APs are every obstacle, ``obs`` (their union) and every region.
-    """
-    pts = _as_points(points)
-    if candidates is None:
-        def candidates(box):
-            return _in_box(pts, box)
-
-    out: dict[str, np.ndarray] = {}
-    union = []
-    for ob in obstacles:
-        idx = candidates(ob.bounds(relaxed))
-        out[ob.name] = idx[ob.contains(pts[idx], relaxed)] if len(idx) else idx
-        union.append(out[ob.name])
-    out[OBS] = np.unique(np.concatenate(union)) if union else np.zeros(0, dtype=np.int64)
-    for region in regions:
-        idx = candidates(region.bounds)
-        out[region.name] = idx[region.contains(pts[idx])] if len(idx) else idx
-    return out
-
-
-def label_matrix(
-    obstacles, regions, points, relaxed: bool = False
-) -> tuple[list[str], np.ndarray]:
-    """Return the APs and a boolean matrix (points x APs): which APs hold at each point.
-
-    The APs are every obstacle, ``obs`` (their union) and every region, sorted by name.
-
-    >>> aps, m = label_matrix([Obstacle("t", ((0.0, 0.0),), 0.5, 1.0)], [], [[0.5, 0], [3, 0]])
-    >>> aps, m.tolist()
-    (['obs', 't'], [[True, True], [False, False]])
-    """
-    pts = _as_points(points)
-    sparse = label_sets_sparse(obstacles, regions, pts, relaxed)
-    aps = sorted(sparse)
-    matrix = np.zeros((len(pts), len(aps)), dtype=bool)
-    for k, ap in enumerate(aps):
-        matrix[sparse[ap], k] = True
-    return aps, matrix
-
-
-def labels_at(obstacles, regions, points, relaxed: bool = False) -> list[tuple[str, ...]]:
-    """Return, for each point, the sorted tuple of APs that hold there."""
-    aps, mat = label_matrix(obstacles, regions, points, relaxed)
-    return [tuple(ap for ap, on in zip(aps, row) if on) for row in mat]

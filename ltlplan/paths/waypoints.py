@@ -31,16 +31,19 @@ _CHUNK = 8  # candidates judged per call: amortises the call, wastes little past
 class _SegmentCheck:
     """Which straight segments from one point keep every radius in force and one label set.
 
-    Many segments are judged at once; shapes are prefiltered by bounding box, distances are
-    shapely's exact segment distances, labels are sampled every resolution / 4.
+    Many segments are judged at once; shapes are prefiltered by their ``bounds`` (an
+    obstacle by its zone under the radius in force), clearances are shapely's exact
+    distances from the segments to the obstacles' ``geometry``, labels are sampled every
+    resolution / 4.
     """
 
     def __init__(self, ws: Workspace, relaxed: bool) -> None:
         self.relaxed = relaxed
         self.obstacles = ws.obstacles
         self.regions = ws.regions
-        self.ob_boxes = np.array([o.bounds(relaxed) for o in ws.obstacles]).reshape(-1, 4)
-        self.rg_boxes = np.array([r.bounds for r in ws.regions]).reshape(-1, 4)
+        self.keep_out = [o.keep_out(relaxed) for o in ws.obstacles]
+        self.ob_boxes = np.array([o.zone(relaxed).bounds for o in ws.obstacles]).reshape(-1, 4)
+        self.rg_boxes = np.array([r.shape.bounds for r in ws.regions]).reshape(-1, 4)
         self.step = ws.resolution / 4
 
     @staticmethod
@@ -53,16 +56,17 @@ class _SegmentCheck:
         p = np.asarray(p, dtype=float)
         lo = np.minimum(p, qs.min(axis=0))
         hi = np.maximum(p, qs.max(axis=0))
-        near_ob = [self.obstacles[k] for k in self._near(self.ob_boxes, lo, hi)]
+        near_ob = self._near(self.ob_boxes, lo, hi)
         near_rg = [self.regions[k] for k in self._near(self.rg_boxes, lo, hi)]
         ok = np.ones(len(qs), dtype=bool)
-        if near_ob:
+        if len(near_ob):
             segments = shapely.linestrings(
                 np.stack([np.broadcast_to(p, qs.shape), qs], axis=1))
-            for ob in near_ob:
-                ok &= shapely.distance(segments, ob.shape) >= ob.keep_out(self.relaxed)
+            for k in near_ob:
+                ok &= shapely.distance(segments, self.obstacles[k].geometry) >= self.keep_out[k]
         pts, starts = segment_samples(p, qs, self.step)
-        aps, found = label_matrix(near_ob, near_rg, pts, self.relaxed)
+        aps, found = label_matrix([self.obstacles[k] for k in near_ob], near_rg, pts,
+                                  self.relaxed)
         # shapes away from the segments hold nowhere on them, nor at their ends
         want = np.array([ap in labels for ap in aps], dtype=bool)
         same = (found == want).all(axis=1) if aps else np.ones(len(pts), dtype=bool)

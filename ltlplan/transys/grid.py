@@ -28,7 +28,6 @@ class GridTS:
     xmin: float
     ymin: float
     resolution: float
-    aps: tuple[str, ...]
     label_ids: np.ndarray
     label_sets: tuple[frozenset[str], ...]
     moves: tuple[tuple[int, int, float], ...]
@@ -102,11 +101,12 @@ def build_grid(ws: Workspace, relaxed: bool = False) -> GridTS:
     nx, ny = ws.shape
     xmin, _, ymin, _ = ws.bounds
     res = ws.resolution
-    proto = GridTS(nx, ny, xmin, ymin, res, (), np.zeros(0), (), (), 0, relaxed)
+    proto = GridTS(nx, ny, xmin, ymin, res, np.zeros(0), (), (), 0, relaxed)
     centers = proto.centers()
 
     def window(box):
-        # the cells whose centres can lie in the box, from the grid's arithmetic
+        # the cells whose centres can lie in a shape's bounds, sorted, from the grid's
+        # arithmetic: a shape is evaluated on its own window, never on the whole grid
         i0 = max(0, int(np.floor((box[0] - xmin) / res - 0.5)))
         i1 = min(nx - 1, int(np.ceil((box[2] - xmin) / res - 0.5)))
         j0 = max(0, int(np.floor((box[1] - ymin) / res - 0.5)))
@@ -117,14 +117,13 @@ def build_grid(ws: Workspace, relaxed: bool = False) -> GridTS:
         return (jj * nx + ii).ravel()
 
     sparse = label_sets_sparse(ws.obstacles, ws.regions, centers, relaxed, window)
-    aps = sorted(sparse)
     label_ids, label_sets = _label_ids(sparse, nx * ny)
     moves = tuple(
         (di, dj, math.hypot(di, dj) * ws.resolution)
         for di, dj in (_MOVES8 if ws.connectivity == 8 else _MOVES4)
     )
     return GridTS(
-        nx=nx, ny=ny, xmin=xmin, ymin=ymin, resolution=ws.resolution, aps=tuple(aps),
-        label_ids=label_ids, label_sets=label_sets, moves=moves,
+        nx=nx, ny=ny, xmin=xmin, ymin=ymin, resolution=ws.resolution, label_ids=label_ids,
+        label_sets=label_sets, moves=moves,
         start=cell_of(ws, ws.start[0], ws.start[1]), relaxed=relaxed,
     )
