@@ -1,15 +1,26 @@
-"""The command line: thin click commands over the library, exceptions mapped to exit codes."""
+"""The command line: thin click commands over the library, exceptions mapped to exit codes.
+
+Shell completion comes from click: ``eval "$(_LTLPLAN_COMPLETE=bash_source ltlplan)"`` (or
+``zsh_source``, ``fish_source``).
+"""
 
 from __future__ import annotations
 
+import re
 import sys
 import traceback
+from contextlib import contextmanager
 from functools import wraps
-from pathlib import Path
+from typing import ClassVar
 
 import click
 
 from ltlplan.exceptions import InputError, LtlplanError
+
+#: Suffixes matplotlib writes by name, for --plot.
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+#: A grid from which planning shows its stages on a terminal.
+PROGRESS_CELLS = 100_000
 
 
 class _RegistryChoice(click.Choice):
@@ -44,6 +55,21 @@ def _qp_backends():
     return qp.backend_names() if hasattr(qp, "backend_names") else qp.BACKENDS
 
 
+class _Size(click.ParamType):
+    """A memory size: ``8G``, ``512MiB``, ``2.5GB`` or a number of bytes."""
+
+    name = "SIZE"
+    _UNITS: ClassVar[dict[str, int]] = {"": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, int):
+            return value
+        m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*([kmgt]?)(i?b)?\s*", str(value), re.IGNORECASE)
+        if not m or float(m.group(1)) <= 0:
+            self.fail(f"{value!r} is not a size such as 8G or 512M", param, ctx)
+        return int(float(m.group(1)) * self._UNITS[m.group(2).lower()])
+
+
 def _exit_code(classification: str) -> int:
     from ltlplan.planning import CLASSES
 
@@ -54,12 +80,36 @@ def _stderr(text: str) -> None:
     click.echo(text, err=True)
 
 
+def _flag(name: str) -> bool:
+    return bool(click.get_current_context().find_root().meta.get(f"ltlplan.{name}"))
+
+
+def _set_flag(ctx: click.Context, param: click.Parameter, value: bool) -> None:
+    if value:
+        ctx.find_root().meta[f"ltlplan.{param.name}"] = True
+
+
+_global_flags = [
+    click.option("--debug", is_flag=True, expose_value=False, callback=_set_flag,
+                 is_eager=True, help="Show the traceback of an internal error."),
+    click.option("--quiet", "-q", is_flag=True, expose_value=False, callback=_set_flag,
+                 is_eager=True, help="No progress display (warnings are still shown)."),
+]
+
+
+def _with(options):
+    def apply(command):
+        for option in reversed(options):
+            command = option(command)
+        return command
+    return apply
+
+
 def _guarded(command):
     """Run a command, turning ltlplan's exceptions into messages and exit codes."""
 
     @wraps(command)
     def run(*args, **kwargs):
-        debug = click.get_current_context().find_root().params.get("debug", False)
         try:
             return command(*args, **kwargs)
         except InputError as err:
@@ -73,22 +123,15 @@ def _guarded(command):
         except (click.exceptions.Exit, click.ClickException, SystemExit, KeyboardInterrupt):
             raise
         except Exception as err:  # noqa: BLE001 - the last resort must catch everything
+            debug = _flag("debug")
             if debug:
                 traceback.print_exc()
-            _stderr(
-                f"internal error: {type(err).__name__}: {err}; please report it with the "
-                "workspace and command"
-                + ("" if debug else " (run with --debug for the traceback)")
-            )
+            _stderr(f"internal error: {type(err).__name__}: {err}; please report it with the "
+                    "workspace and command"
+                    + ("" if debug else " (run with --debug for the traceback)"))
             sys.exit(4)
 
     return run
-
-
-def _console():
-    from rich.console import Console
-
-    return Console()
 
 
 def _print_json(data) -> None:
@@ -103,6 +146,7 @@ def _warn(warnings) -> None:
 
 
 def _summary(title: str, rows: list[tuple[str, str]]) -> None:
+    from rich.console import Console
     from rich.table import Table
 
     table = Table(title=title, show_header=False, title_justify="left")
@@ -110,7 +154,7 @@ def _summary(title: str, rows: list[tuple[str, str]]) -> None:
     table.add_column()
     for key, value in rows:
         table.add_row(key, value)
-    _console().print(table)
+    Console().print(table)
 
 
 def _fmt_value(value) -> str:
@@ -123,17 +167,45 @@ def _fmt_cost(value) -> str:
     return "-" if value is None else f"{value:.4g}"
 
 
+def _show_progress() -> bool:
+    return sys.stderr.isatty() and not _flag("quiet")
+
+
+@contextmanager
+def _stages(ws, label: str):
+    """Yield a ``progress(stage)`` callback that shows planning's stages on a terminal for
+    grids above :data:`PROGRESS_CELLS` cells (nothing otherwise)."""
+    nx, ny = ws.shape
+    if nx * ny < PROGRESS_CELLS or not _show_progress():
+        yield None
+        return
+    from rich.console import Console
+
+    with Console(stderr=True).status(f"{label}: loading") as status:
+        yield lambda stage: status.update(f"{label} {nx} x {ny} cells: {stage}")
+
+
+def _needs_output(ctx: click.Context, output, names: tuple[str, ...]) -> None:
+    """A usage error when an option that only shapes ``-o`` is given without it."""
+    from click.core import ParameterSource
+
+    if output:
+        return
+    for name in names:
+        if ctx.get_parameter_source(name) is ParameterSource.COMMANDLINE:
+            flag = next(p.opts[0] for p in ctx.command.params if p.name == name)
+            raise click.UsageError(f"{flag} needs -o/--output (it shapes the file written)",
+                                   ctx)
+
+
 spec_options = [
     click.option("--spec", "spec_file", type=click.Path(dir_okay=False),
                  help="A specs/*.ltl file with one formula (# comments)."),
     click.option("--formula", help="The LTL formula, e.g. 'G !obs & F goal'."),
 ]
-
-
-def with_spec(command):
-    for option in reversed(spec_options):
-        command = option(command)
-    return command
+memory_option = click.option(
+    "--max-memory", type=_Size(), default=None,
+    help="Memory planning may use, e.g. 8G (default: what is available now).")
 
 
 class _Group(click.Group):
@@ -156,23 +228,30 @@ class _Group(click.Group):
             sys.exit(1)
 
 
-@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
-@click.option("--debug", is_flag=True, help="Show the traceback of an internal error.")
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]},
+             epilog="Example: ltlplan check workspaces/paper_fig1.yaml")
+@_with(_global_flags)
 @click.version_option(package_name="ltlplan")
-def main(debug: bool) -> None:
+def main() -> None:
     """Plan and fly LTL missions for aerial robots on a YAML workspace."""
 
 
-@main.command()
+@main.command(epilog="Example: ltlplan check workspaces/blocked_span.yaml --json")
 @click.argument("workspace", type=click.Path(dir_okay=False))
-@with_spec
+@_with(spec_options)
+@memory_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_with(_global_flags)
 @_guarded
-def check(workspace, spec_file, formula, as_json):
+def check(workspace, spec_file, formula, max_memory, as_json):
     """Can the mission be done on this site? Exit 0 feasible, 1 infeasible, 3 possibly."""
     from ltlplan.planning import check as run_check
+    from ltlplan.workspace import load_workspace
 
-    result = run_check(workspace, formula=formula, spec_file=spec_file)
+    ws = load_workspace(workspace)
+    with _stages(ws, "checking") as progress:
+        result = run_check(ws, formula=formula, spec_file=spec_file, max_memory=max_memory,
+                           progress=progress)
     _warn(result.warnings)
     if as_json:
         _print_json(result.to_dict())
@@ -189,13 +268,54 @@ def check(workspace, spec_file, formula, as_json):
     sys.exit(_exit_code(result.classification))
 
 
-@main.command()
+def _check_plan_outputs(ws, output, fmt, dot_file, plot_file):
+    """Check every output location of ``plan`` before planning; return -o's format."""
+    from ltlplan.export.files import check_output
+    from ltlplan.export.formats import check_plan_file, plan_format
+
+    out_format = None
+    if output:
+        out_format = plan_format(output, fmt)
+        check_output(output)
+        check_plan_file(ws, out_format)
+    if dot_file:
+        check_output(dot_file)
+    if plot_file:
+        check_output(plot_file, PLOT_SUFFIXES)
+    return out_format
+
+
+def _write_plan_outputs(result, output, out_format, laps, end, dot_file, plot_file):
+    """Write -o, --dot and --plot together: all are complete before any is renamed."""
+    from ltlplan.export.files import Staging
+
+    with Staging() as stage:
+        if dot_file:
+            from ltlplan.export.dot import product_dot
+
+            stage.text(dot_file, product_dot(result.product_graph, result.lasso))
+        if plot_file:
+            from ltlplan.plots import save_plan
+
+            save_plan(result, stage.path(plot_file))
+        warnings = []
+        if output and result.lasso is not None:
+            from ltlplan.export.formats import write_plan
+
+            warnings = write_plan(result, output, out_format, laps=laps, end=end, stage=stage)
+        stage.commit()
+    _warn(warnings)
+    if output and result.lasso is None:
+        _stderr(f"note: no plan, so {output} was not written")
+
+
+@main.command(epilog="Example: ltlplan plan workspaces/powerline.yaml -o mission.plan --laps 2")
 @click.argument("workspace", type=click.Path(dir_okay=False))
-@with_spec
+@_with(spec_options)
 @click.option("--alpha", type=float, default=1.0, show_default=True,
               help="Weight of the suffix cost: cost = prefix + alpha * suffix.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False),
-              help="Write the waypoints to this file.")
+              help="Write the waypoints or the mission to this file.")
 @click.option("--format", "fmt", type=_RegistryChoice(_plan_formats),
               help="Format of -o (default: from the suffix, see the README's table).")
 @click.option("--laps", type=click.IntRange(min=1), default=1, show_default=True,
@@ -205,39 +325,26 @@ def check(workspace, spec_file, formula, as_json):
 @click.option("--dot", "dot_file", type=click.Path(dir_okay=False),
               help="Write the product's reachable accepting part as Graphviz DOT (small grids).")
 @click.option("--plot", "plot_file", type=click.Path(dir_okay=False),
-              help="Draw the site and the plan to this PNG.")
+              help="Draw the site and the plan to this file (.png, .pdf or .svg).")
+@memory_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_with(_global_flags)
+@click.pass_context
 @_guarded
-def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file, plot_file,
-         as_json):
+def plan(ctx, workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file,
+         plot_file, max_memory, as_json):
     """The optimal plan: prefix and repeated suffix, as waypoints. Exit codes as check."""
-    from ltlplan.export.formats import check_plan_file, plan_format, write_plan
     from ltlplan.planning import plan as run_plan
     from ltlplan.workspace import load_workspace
 
+    _needs_output(ctx, output, ("fmt", "laps", "end"))
     ws = load_workspace(workspace)
-    out_format = plan_format(output, fmt) if output else None
-    for path in filter(None, (output, dot_file, plot_file)):
-        folder = Path(path).parent
-        if not folder.is_dir():
-            raise InputError(f"{path}: the folder {folder} does not exist")
-    if out_format:
-        check_plan_file(ws, out_format)
-    result = run_plan(ws, formula=formula, spec_file=spec_file, alpha=alpha)
+    out_format = _check_plan_outputs(ws, output, fmt, dot_file, plot_file)
+    with _stages(ws, "planning") as progress:
+        result = run_plan(ws, formula=formula, spec_file=spec_file, alpha=alpha,
+                          max_memory=max_memory, progress=progress)
     _warn(result.warnings)
-    if plot_file:
-        from ltlplan.plots import save_plan
-
-        save_plan(result, plot_file)
-    if dot_file:
-        from ltlplan.export.dot import product_dot
-        from ltlplan.export.files import write_atomic
-
-        write_atomic(dot_file, product_dot(result.product_graph, result.lasso))
-    if output and result.lasso is not None:
-        _warn(write_plan(result, output, out_format, laps=laps, end=end))
-    elif output:
-        _stderr(f"note: no plan, so {output} was not written")
+    _write_plan_outputs(result, output, out_format, laps, end, dot_file, plot_file)
     if as_json:
         _print_json(result.to_dict())
     else:
@@ -256,14 +363,41 @@ def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file,
     sys.exit(_exit_code(result.classification))
 
 
-@main.command()
+@contextmanager
+def _rollout_progress(runs: int):
+    """Yield a ``progress(step)`` callback drawing a rich bar for Monte Carlo runs."""
+    if runs == 1 or not _show_progress():
+        yield None
+        return
+    from rich.console import Console
+    from rich.progress import Progress
+
+    with Progress(console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task(f"{runs} rollouts", total=None)
+        yield lambda step: bar.update(task, completed=step,
+                                      description=f"{runs} rollouts, step {step}")
+
+
+def _simulate_rows(summary: dict, files: dict, runs: int, classification: str):
+    keys = (["reached", "spec_satisfied", "spec_satisfied_safe", "min_clearance",
+             "min_physical_clearance", "time_to_goal", "steps", "stalls",
+             "relaxed_steps", "fallback_steps"] if runs == 1 else
+            ["runs", "success_rate", "collision_rate", "safety_violation_rate",
+             "min_clearance", "time_to_goal", "stalls", "fallback_steps"])
+    rows = [("classification", classification)]
+    rows += [(key, _fmt_value(summary[key])) for key in keys if key in summary]
+    rows.append(("written", ", ".join([files["csv"], *files["plots"]])))
+    return rows
+
+
+@main.command(epilog="Example: ltlplan simulate workspaces/paper_fig1.yaml --runs 100 -o out")
 @click.argument("workspace", type=click.Path(dir_okay=False))
-@with_spec
+@_with(spec_options)
 @click.option("-o", "--output", "out_dir", default="out", show_default=True,
               type=click.Path(file_okay=False), help="Folder for the CSV and plots.")
 @click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Noisy rollouts, flown in lockstep; rollout k is seeded SEED + k.")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--noise-scale", type=click.FloatRange(min=0), default=1.0, show_default=True,
               help="Multiplies the workspace's noise; 0 gives the deterministic run.")
 @click.option("--qp", type=_RegistryChoice(_qp_backends), default="fast", show_default=True,
@@ -272,33 +406,21 @@ def plan(workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_file,
               help="Times a recurrent suffix is flown.")
 @click.option("--no-plots", is_flag=True, help="Skip the PNG figures.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_with(_global_flags)
 @_guarded
 def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp, laps,
              no_plots, as_json):
     """Fly the plan in closed loop. Exit 0 success, 5 failed flight, 1/3 as check."""
+    from ltlplan.export.files import check_output_folder
     from ltlplan.export.simulation import write_outputs
     from ltlplan.plots import save_timeseries, save_trajectories
     from ltlplan.sim.simulate import simulate as run_simulate
 
-    progress = None
-    bar = None
-    if runs > 1:
-        from rich.progress import Progress
-
-        bar = Progress(console=__import__("rich.console").console.Console(stderr=True),
-                       transient=True)
-        task = bar.add_task(f"{runs} rollouts", total=None)
-        bar.start()
-
-        def progress(step):
-            bar.update(task, completed=step, description=f"{runs} rollouts, step {step}")
-    try:
+    check_output_folder(out_dir)
+    with _rollout_progress(runs) as progress:
         result = run_simulate(workspace, formula=formula, spec_file=spec_file, runs=runs,
                               seed=seed, noise_scale=noise_scale, qp=qp, laps=laps,
                               progress=progress)
-    finally:
-        if bar is not None:
-            bar.stop()
     _warn(result.warnings)
     figures = [] if no_plots else [("trajectory.png", lambda p: save_trajectories(result, p))]
     if figures and runs == 1:
@@ -308,27 +430,19 @@ def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp
     if as_json:
         _print_json(summary)
     else:
-        rows = [("classification", result.classification)]
-        keys = (["reached", "spec_satisfied", "spec_satisfied_safe", "min_clearance",
-                 "min_physical_clearance", "time_to_goal", "steps", "stalls",
-                 "relaxed_steps", "fallback_steps"] if runs == 1 else
-                ["runs", "success_rate", "collision_rate", "safety_violation_rate",
-                 "min_clearance", "time_to_goal", "stalls", "fallback_steps"])
-        for key in keys:
-            if key in summary:
-                rows.append((key, _fmt_value(summary[key])))
-        rows.append(("written", ", ".join([files["csv"], *files["plots"]])))
-        _summary(f"ltlplan simulate {workspace}", rows)
+        _summary(f"ltlplan simulate {workspace}",
+                 _simulate_rows(summary, files, runs, result.classification))
     code = _exit_code(result.classification)
     if runs == 1 and code == 0 and not result.success:
         code = 5
     sys.exit(code)
 
 
-@main.command()
+@main.command(epilog="Example: ltlplan automaton --formula 'G !obs & F goal' --format hoa")
 @click.option("--formula", required=True, help="The LTL formula.")
 @click.option("--format", "fmt", type=click.Choice(["hoa", "dot", "text"]), default="text",
               show_default=True)
+@_with(_global_flags)
 @_guarded
 def automaton(formula, fmt):
     """Print Spot's state-based Büchi automaton of a formula."""

@@ -46,6 +46,42 @@ def write_atomic(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
+def check_output(path: str | Path, suffixes: tuple[str, ...] = ()) -> Path:
+    """Return ``path`` after checking, before any work, that a file can be written there:
+    its folder exists and takes a new file, it is not a folder, and its suffix is one of
+    ``suffixes`` when given. Problems are an InputError naming the path."""
+    path = Path(path)
+    directory = path.parent if str(path.parent) else Path(".")
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise InputError(f"{path}: unknown suffix '{path.suffix}'; use one of "
+                         f"{', '.join(suffixes)}")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder; name a file")
+    if not directory.is_dir():
+        raise InputError(f"{path}: the folder {directory} does not exist")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=directory)
+    except OSError as err:
+        raise InputError(f"{path}: cannot write in {directory}: {err.strerror}") from None
+    os.close(fd)
+    os.unlink(probe)
+    return path
+
+
+def check_output_folder(folder: str | Path) -> Path:
+    """Return ``folder`` after checking that it is, or can be made, a writable folder."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"{folder}: exists and is not a folder; name a folder")
+    parent = folder
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"{folder}: {parent} is not a folder")
+    check_output(parent / ".ltlplan-probe")
+    return folder
+
+
 class Staging:
     """Outputs written to temporary names, renamed into place together once all are complete.
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ltlplan.exceptions import InputError
-from ltlplan.export.files import write_atomic
+from ltlplan.export.files import Staging, write_atomic
 from ltlplan.export.mission import (
     LabelsAlong,
     MissionSpec,
@@ -113,9 +113,10 @@ def check_plan_file(ws: Workspace, fmt: str) -> None:
                          "flight altitude above home, metres)")
 
 
-def write_mission(path: str | Path, fmt: str, job: MissionJob) -> list[str]:
-    """Write ``job`` to ``path`` atomically in ``fmt``; return the warnings, each starting
-    with ``path``.
+def write_mission(path: str | Path, fmt: str, job: MissionJob,
+                  stage: Staging | None = None) -> list[str]:
+    """Write ``job`` to ``path`` atomically in ``fmt`` (or stage it in ``stage``, renamed
+    with the command's other outputs); return the warnings, each starting with ``path``.
 
     >>> import tempfile, os
     >>> from ltlplan.workspace import Origin
@@ -129,13 +130,17 @@ def write_mission(path: str | Path, fmt: str, job: MissionJob) -> list[str]:
     if form.needs_origin:
         require_origin(job.spec, form.name, str(path))
     text, warnings = form.render(job)
-    write_atomic(path, text)
+    if stage is None:
+        write_atomic(path, text)
+    else:
+        stage.text(path, text)
     return [f"{path}: {w}" for w in warnings]
 
 
 def write_plan(result: PlanResult, path: str | Path, fmt: str | None = None, laps: int = 1,
-               end: str = "rtl") -> list[str]:
-    """Write a plan's waypoints (csv, json) or mission (qgc, wpl, geojson, kml) atomically.
+               end: str = "rtl", stage: Staging | None = None) -> list[str]:
+    """Write a plan's waypoints (csv, json) or mission (qgc, wpl, geojson, kml) atomically
+    (or into ``stage``).
 
     Returns the warnings (say, an ending replaced because it would break the formula).
     """
@@ -145,7 +150,7 @@ def write_plan(result: PlanResult, path: str | Path, fmt: str | None = None, lap
     if result.lasso is None:
         raise InputError(f"{path}: there is no plan to write ({result.classification})")
     if not FORMATS[fmt].needs_origin:
-        return write_mission(path, fmt, MissionJob(result.waypoints))
+        return write_mission(path, fmt, MissionJob(result.waypoints), stage)
 
     def labels_along(p, q):
         pts, _ = segment_samples(p, np.array([q], dtype=float), ws.resolution / 4)
@@ -156,4 +161,4 @@ def write_plan(result: PlanResult, path: str | Path, fmt: str | None = None, lap
         formula=result.formula, aps=result.aps, labels_along=labels_along,
         home_labels=labels_at(ws.obstacles, ws.regions, [ws.start[:2]], result.relaxed)[0],
         path_xy=[(pt.x, pt.y) for pt in result.prefix + result.suffix])
-    return write_mission(path, fmt, job)
+    return write_mission(path, fmt, job, stage)

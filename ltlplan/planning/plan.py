@@ -4,6 +4,7 @@ a plain result out (see :mod:`ltlplan.planning.result`)."""
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from ltlplan.planning.diagnosis import (
     possibly_feasible_reason,
     start_cell_problem,
 )
+from ltlplan.planning.resources import check_resources
 from ltlplan.planning.result import (
     FEASIBLE,
     INFEASIBLE,
@@ -30,6 +32,12 @@ from ltlplan.transys.grid import GridTS, build_grid
 from ltlplan.transys.product import Product, build_product
 from ltlplan.workspace import Workspace, as_workspace
 
+Progress = Callable[[str], None]
+
+
+def _silent(stage: str) -> None:
+    pass
+
 
 def _run_points(product: Product, states) -> tuple[RunPoint, ...]:
     grid = product.grid
@@ -38,12 +46,16 @@ def _run_points(product: Product, states) -> tuple[RunPoint, ...]:
                  for (x, y), c in zip(grid.centers(cells), cells))
 
 
-def _search(ws: Workspace, automaton: Automaton, alpha: float, warnings: list[str]):
+def _search(ws: Workspace, automaton: Automaton, alpha: float, warnings: list[str],
+            progress: Progress):
     """Return (classification, grid, product, lasso, stats, safe grid, relaxed grid or None):
     the plan with safety radii, else with physical radii (possibly feasible), else none."""
+    progress("grid")
     grid = build_grid(ws)
     start_problem = start_cell_problem(ws, grid)
+    progress("product")
     product = build_product(grid, automaton)
+    progress("search")
     lasso, stats = optimal_lasso(product, alpha)
     if start_problem is not None:
         # a grid artefact, not a property of the site: never report it as (possibly) infeasible
@@ -54,8 +66,11 @@ def _search(ws: Workspace, automaton: Automaton, alpha: float, warnings: list[st
         return FEASIBLE, grid, product, lasso, stats, grid, None
     if not any(o.relaxable and o.radius < o.safety_radius for o in ws.obstacles):
         return INFEASIBLE, grid, product, None, stats, grid, None
+    progress("grid, physical radii")
     relaxed_grid = build_grid(ws, relaxed=True)
+    progress("product, physical radii")
     relaxed_product = build_product(relaxed_grid, automaton)
+    progress("search, physical radii")
     relaxed_lasso, relaxed_stats = optimal_lasso(relaxed_product, alpha)
     if relaxed_lasso is None:
         return INFEASIBLE, grid, product, None, stats, grid, relaxed_grid
@@ -89,10 +104,15 @@ def plan(
     formula: str | None = None,
     spec_file: str | Path | None = None,
     alpha: float = 1.0,
+    max_memory: int | None = None,
+    progress: Progress | None = None,
 ) -> PlanResult:
     """Return the optimal plan of a workspace for a formula (see :class:`PlanResult`).
 
     The formula is ``formula``, else the one in ``spec_file``, else the workspace's ``spec``.
+    A grid whose plan would need more than ``max_memory`` bytes (default: the memory
+    available now) is refused before anything is allocated, naming a resolution that fits.
+    ``progress(stage)`` is called as each stage starts (grid, product, search, waypoints).
 
     >>> r = plan("workspaces/paper_fig1.yaml")
     >>> r.classification, round(r.cost, 2)
@@ -107,11 +127,14 @@ def plan(
     t1 = time.perf_counter()
     automaton = buchi(spec.formula)
     t_translate = time.perf_counter() - t1
+    check_resources(ws, automaton.num_states, max_memory)
     t2 = time.perf_counter()
+    progress = progress or _silent
     classification, grid, product, lasso, stats, safe_grid, relaxed_grid = _search(
-        ws, automaton, alpha, warnings)
+        ws, automaton, alpha, warnings, progress)
     t_search = time.perf_counter() - t2
     relaxed = classification == POSSIBLY_FEASIBLE
+    progress("waypoints")
     prefix, suffix, waypoints = _waypoints(ws, product, lasso, relaxed)
     if classification == FEASIBLE:
         reason = (f"an accepting lasso exists with obstacles labelled by their safety radii "
@@ -138,13 +161,15 @@ def check(
     workspace: Workspace | str | Path,
     formula: str | None = None,
     spec_file: str | Path | None = None,
+    max_memory: int | None = None,
+    progress: Progress | None = None,
 ) -> CheckResult:
     """Return whether the mission can be done on the site, and why (see :class:`CheckResult`).
 
     >>> check("workspaces/paper_fig1.yaml").classification
     'feasible'
     """
-    result = plan(workspace, formula, spec_file)
+    result = plan(workspace, formula, spec_file, max_memory=max_memory, progress=progress)
     return CheckResult(
         classification=result.classification,
         reason=result.reason,

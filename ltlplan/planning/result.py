@@ -18,6 +18,11 @@ INFEASIBLE = "infeasible"
 #: Every classification, in order, with its exit code (the README's table reads the same).
 CLASSES = {FEASIBLE: 0, INFEASIBLE: 1, POSSIBLY_FEASIBLE: 3}
 
+#: The version of each JSON object's layout, carried in its ``schema`` field: a consumer
+#: checks it before reading. A field added keeps the version; one renamed or removed bumps it.
+PLAN_SCHEMA = "ltlplan.plan/1"
+CHECK_SCHEMA = "ltlplan.check/1"
+
 
 @dataclass(frozen=True)
 class RunPoint:
@@ -72,6 +77,7 @@ class PlanResult:
 
     def to_dict(self) -> dict:
         return {
+            "schema": PLAN_SCHEMA,
             "classification": self.classification,
             "feasible": self.feasible,
             "reason": self.reason,
@@ -104,6 +110,7 @@ class CheckResult:
 
     def to_dict(self) -> dict:
         return {
+            "schema": CHECK_SCHEMA,
             "classification": self.classification,
             "reason": self.reason,
             "warnings": list(self.warnings),

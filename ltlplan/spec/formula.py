@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,9 +80,22 @@ def resolve_spec(
     if unknown:
         raise InputError(
             f"{source}: {', '.join(unknown)} {'is' if len(unknown) == 1 else 'are'} not "
-            f"defined by {ws.path}; defined: {', '.join(ws.aps)}"
+            f"defined by {ws.path}; defined: {', '.join(ws.aps)}{_capital_hint(text, unknown)}"
         )
     return Spec(text=text, formula=parsed, source=source)
+
+
+def _capital_hint(text: str, unknown: list[str]) -> str:
+    """Say so when an unknown AP is the tail of a capitalised word Spot split into an operator.
+
+    >>> _capital_hint("G !obs & F Goal", ["oal"])
+    " (Spot reads a capital letter as an operator: 'Goal' is 'G oal'; write 'goal')"
+    """
+    for word in re.findall(r"\b[A-Z][A-Za-z0-9_]+\b", text):
+        if word[1:] in unknown or word[1:].lower() in unknown:
+            return (f" (Spot reads a capital letter as an operator: '{word}' is "
+                    f"'{word[0]} {word[1:]}'; write '{word.lower()}')")
+    return ""
 
 
 def obstacle_warnings(spec: Spec, ws: Workspace) -> list[str]:
