@@ -18,7 +18,7 @@ def test_feasible():
     ws = _ws(BASE_WS)
     result = check(ws, formula="G !obs & F goal")
     assert result.classification == "feasible"
-    assert oracle.classify(ws, "G !obs & F goal") == "feasible"
+    assert oracle.classify(BASE_WS, "G !obs & F goal") == "feasible"
     assert result.warnings == () or list(result.warnings) == []
     d = result.to_dict()
     assert d["classification"] == "feasible"
@@ -28,7 +28,7 @@ def test_feasible():
 def test_possibly_feasible_through_a_narrow_gap():
     ws = _ws(GAP_WS)
     formula = "G !obs & F goal"
-    assert oracle.classify(ws, formula) == "possibly_feasible"
+    assert oracle.classify(GAP_WS, formula) == "possibly_feasible"
     result = check(ws, formula=formula)
     assert result.classification == "possibly_feasible", result.reason
     assert result.reason
@@ -36,7 +36,7 @@ def test_possibly_feasible_through_a_narrow_gap():
     p = plan(ws, formula=formula)
     assert p.classification == "possibly_feasible"
     assert not p.to_dict()["feasible"]
-    assert p.cost == pytest.approx(oracle.optimal_cost(ws, formula, relaxed=True), abs=1e-9)
+    assert p.cost == pytest.approx(oracle.optimal_cost(GAP_WS, formula, relaxed=True), abs=1e-9)
     run = [*p.prefix, *p.suffix]
     assert any("goal" in q.labels for q in run)
     # labels of a relaxed plan come from the physical radii: no cell of the run is 'obs'
@@ -53,7 +53,7 @@ def test_possibly_feasible_reason_names_the_gap_obstacle():
 def test_infeasible_goal_enclosed_names_the_obstacle():
     ws = _ws(ENCLOSED_WS)
     formula = "G !obs & F goal"
-    assert oracle.classify(ws, formula) == "infeasible"
+    assert oracle.classify(ENCLOSED_WS, formula) == "infeasible"
     result = check(ws, formula=formula)
     assert result.classification == "infeasible"
     assert "tower" in result.reason, result.reason
@@ -69,7 +69,7 @@ def test_infeasible_enclosure_reason_omits_unrelated_obstacle():
                                      "G F base & F G !base"])
 def test_infeasible_unsatisfiable(formula):
     ws = _ws(BASE_WS)
-    assert oracle.classify(ws, formula) == "infeasible"
+    assert oracle.classify(BASE_WS, formula) == "infeasible"
     result = check(ws, formula=formula)
     assert result.classification == "infeasible"
     assert "unsatisfiable" in result.reason.lower(), result.reason
@@ -115,8 +115,7 @@ def test_library_accepts_path_and_spec_file(tmp_path):
     spec = tmp_path / "mission.ltl"
     spec.write_text("# comment line\nG !obs & G F goal & G F base\n", encoding="utf-8")
     result = plan(str(path), spec_file=str(spec), alpha=2.0)
-    ws = _ws(BASE_WS)
-    want = oracle.optimal_cost(ws, "G !obs & G F goal & G F base", alpha=2.0)
+    want = oracle.optimal_cost(BASE_WS, "G !obs & G F goal & G F base", alpha=2.0)
     assert result.classification == "feasible"
     assert result.cost == pytest.approx(want, abs=1e-9)
     assert result.alpha == 2.0

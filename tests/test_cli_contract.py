@@ -10,8 +10,6 @@ import oracle
 import pytest
 from conftest import BASE_WS, ENCLOSED_WS, GAP_WS, strict_json, ws_dict
 
-from ltlplan.workspace import workspace_from_dict
-
 PLAN_KEYS = {"classification", "feasible", "cost", "prefix_cost", "suffix_cost", "alpha",
              "formula", "prefix", "suffix", "waypoints", "automaton", "product", "timings"}
 CHECK_KEYS = {"classification", "reason", "warnings", "discrete"}
@@ -83,8 +81,7 @@ def test_plan_exit_code_and_json(case, cli_subprocess, write_ws):
     _check_plan_json(d, cls)
     assert d["alpha"] == 1.0
     if cls != "infeasible":
-        ws = workspace_from_dict(data, str(path))
-        want = oracle.optimal_cost(ws, formula, relaxed=(cls == "possibly_feasible"))
+        want = oracle.optimal_cost(path, formula, relaxed=(cls == "possibly_feasible"))
         assert d["cost"] == pytest.approx(want, abs=1e-9)
 
 
@@ -110,8 +107,7 @@ def test_alpha_in_json(cli, write_ws):
     assert d["alpha"] == 2.0
     assert d["suffix_cost"] > 0
     _check_run_costs(d)
-    ws = workspace_from_dict(BASE_WS, str(path))
-    assert d["cost"] == pytest.approx(oracle.optimal_cost(ws, formula, alpha=2.0), abs=1e-9)
+    assert d["cost"] == pytest.approx(oracle.optimal_cost(path, formula, alpha=2.0), abs=1e-9)
 
 
 def _csv_rows(path):
