@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import shapely
@@ -396,13 +397,27 @@ class Obstacle(Shape):
     def segments(self) -> np.ndarray:
         """Return the core as (k, 4) segments (ax, ay, bx, by); a point is one degenerate one.
 
+        The array is read-only: it is computed once per obstacle, as labelling a large grid
+        asks for it once per shape.
+
         >>> Obstacle("t", ((1.0, 2.0),), 0.5, 1.0).segments().tolist()
         [[1.0, 2.0, 1.0, 2.0]]
         """
+        return self._segments
+
+    @cached_property
+    def _segments(self) -> np.ndarray:
         core = np.asarray(self.core, dtype=float).reshape(-1, 2)
-        if self.is_point:
-            return np.hstack([core, core])
-        return np.hstack([core[:-1], core[1:]])
+        segs = np.hstack([core, core]) if self.is_point else np.hstack([core[:-1], core[1:]])
+        segs.setflags(write=False)
+        return segs
+
+    @cached_property
+    def core_box(self) -> Box:
+        """The box (xmin, ymin, xmax, ymax) of the core itself."""
+        core = np.asarray(self.core, dtype=float).reshape(-1, 2)
+        lo, hi = core.min(axis=0), core.max(axis=0)
+        return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
 
     def distance(self, points) -> np.ndarray:
         """Return the distance from each point to the obstacle's core."""
@@ -502,9 +517,9 @@ class KeepOut(Shape):
 
     @property
     def bounds(self) -> Box:
-        core = np.asarray(self.obstacle.core, dtype=float).reshape(-1, 2)
-        lo, hi = core.min(axis=0) - self.radius, core.max(axis=0) + self.radius
-        return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+        x0, y0, x1, y1 = self.obstacle.core_box
+        r = self.radius
+        return (x0 - r, y0 - r, x1 + r, y1 + r)
 
     @property
     def geometry(self):
