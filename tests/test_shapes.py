@@ -464,6 +464,18 @@ def test_a_new_shape_is_planned_to_and_its_waypoints_checked(ellipse_site):
     assert "pond" in last.labels
 
 
+def test_a_new_shape_is_flown_to_by_the_compiled_loop(ellipse_site):
+    # its kernel_data is KIND_PYTHON: the loop asks the shape, no kernel knows ellipses
+    from ltlplan.sim.simulate import simulate
+
+    result = simulate(ellipse_site, formula="G !obs & F pond", noise_scale=0)
+    run = result.metrics[0]
+    assert run.reached and run.spec_satisfied and run.min_clearance >= 0
+    n = int(result.rollouts.steps[0])
+    flown = result.rollouts.states[:n, 0, :2]
+    assert Ellipse((7.0, 4.0), 2.0, 1.0).contains(flown[-1:])[0]
+
+
 def test_label_sets_sparse_evaluates_a_shape_only_in_its_bounds():
     seen = []
 
