@@ -17,11 +17,23 @@ import io
 import json
 import math
 import xml.etree.ElementTree as ET
+from importlib.metadata import version
+from pathlib import Path
 
+# The test extras require MAVSDK and pymavlink (pyproject.toml): a missing one is a failure of
+# this module, never a skip.
+import mavsdk
 import numpy as np
+import oracle
+import pymap3d
 import pytest
+import tomllib
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from mavsdk.plugins.mission_raw.mission_raw import MissionRaw, MissionRawError
+from packaging.requirements import Requirement
+from pymavlink import mavwp
+from pymavlink.dialects.v20 import common as mavlink2
 
 from ltlplan.exceptions import InputError
 from ltlplan.export.formats import FORMATS, MissionJob, write_mission
@@ -84,8 +96,19 @@ def e7(deg: float) -> int:
 
 
 def expected_latlon(x: float, y: float) -> tuple[float, float]:
-    lat, lon, _ = enu_to_geodetic(x, y, 0.0, ORIGIN)
-    return round(lat, 7), round(lon, 7)
+    """The README's conversion, from pymap3d itself (not ltlplan's wrapper), 7 decimals."""
+    lat, lon, _ = pymap3d.enu2geodetic(x, y, 0.0, ORIGIN.lat, ORIGIN.lon, ORIGIN.alt)
+    return round(float(lat), 7), round(float(lon), 7)
+
+
+def test_test_extras_are_installed_as_pyproject_requires():
+    """MAVSDK and pymavlink checks run or fail: the versions are the ones the extras pin."""
+    root = Path(__file__).resolve().parent.parent
+    extras = tomllib.loads((root / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"]["test"]
+    wanted = {Requirement(r).name: Requirement(r) for r in extras}
+    for name in ("mavsdk", "pymavlink"):
+        assert wanted[name].specifier.contains(version(name)), (name, version(name))
 
 
 # ---------------------------------------------------------------- the real parsers
@@ -95,11 +118,6 @@ class _Mavsdk:
     """A MAVSDK 4 ground station that has 'heard' one autopilot, with its MissionRaw."""
 
     def __init__(self, autopilot: int) -> None:
-        mavsdk = pytest.importorskip("mavsdk", minversion="4.1")
-        pytest.importorskip("pymavlink")
-        from mavsdk.plugins.mission_raw.mission_raw import MissionRaw
-        from pymavlink.dialects.v20 import common as mavlink2
-
         # no mavsdk.log_subscribe: its ctypes callback, called from MAVSDK's own threads,
         # crashed the interpreter in a fresh environment
         self.config = mavsdk.Configuration.create_with_component_type(
@@ -126,8 +144,6 @@ class _Mavsdk:
         self.config.destroy()
 
     def call(self, name: str, arg):
-        from mavsdk.plugins.mission_raw.mission_raw import MissionRawError
-
         try:
             return getattr(self.mission, name)(arg).mission_items
         except MissionRawError as err:
@@ -137,9 +153,6 @@ class _Mavsdk:
 @pytest.fixture(scope="module")
 def px4():
     """MAVSDK talking to a PX4: a .plan imports as its items (no home), WPL rows 1:1."""
-    pytest.importorskip("pymavlink")
-    from pymavlink.dialects.v20 import common as mavlink2
-
     m = _Mavsdk(mavlink2.MAV_AUTOPILOT_PX4)
     yield m
     m.close()
@@ -148,9 +161,6 @@ def px4():
 @pytest.fixture(scope="module")
 def ardupilot():
     """MAVSDK talking to an ArduPilot: plannedHomePosition is inserted as seq 0."""
-    pytest.importorskip("pymavlink")
-    from pymavlink.dialects.v20 import common as mavlink2
-
     m = _Mavsdk(mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA)
     yield m
     m.close()
@@ -179,9 +189,13 @@ def test_latlon_round_trips_to_local_metres_within_a_centimetre(x, y):
     # The files hold lat/lon with 7 decimals (<= 0.7 cm here) of the ground point (x, y, 0).
     # Read back at the ground's altitude, the Earth's curvature adds d**3 / (2 R**2): 0.3 mm
     # at 2.8 km, 4 mm at 7 km; hence the range of an inspection site.
+    # Each direction of ltlplan's map is checked against pymap3d's other direction.
     lat, lon = expected_latlon(x, y)
     e, n, _ = geodetic_to_enu(lat, lon, ORIGIN.alt, ORIGIN)
     assert math.hypot(e - x, n - y) < 0.01
+    lat2, lon2, _ = enu_to_geodetic(x, y, 0.0, ORIGIN)
+    e2, n2, _ = _local(round(lon2, 7), round(lat2, 7), ORIGIN.alt)
+    assert math.hypot(e2 - x, n2 - y) < 0.01
 
 
 def test_enu_axes_point_east_and_north():
@@ -301,7 +315,8 @@ def test_plan_keys_that_qgroundcontrol_requires(tmp_path):
     mission = plan["mission"]
     assert mission["version"] == 2 and isinstance(mission["firmwareType"], int)
     home = mission["plannedHomePosition"]
-    assert home == [*expected_latlon(*HOME), ORIGIN.alt]  # lat first, AMSL
+    # home is the origin itself: lat first, AMSL
+    assert home == [round(ORIGIN.lat, 7), round(ORIGIN.lon, 7), ORIGIN.alt]
     ids = [it["doJumpId"] for it in mission["items"]]
     assert ids == list(range(1, len(ids) + 1))
     for it in mission["items"]:
@@ -344,8 +359,6 @@ def test_plan_do_jump_target_as_mavsdk_sees_it(px4, ardupilot):
 
 
 def test_mavsdk_is_a_live_oracle(px4):
-    from mavsdk.plugins.mission_raw.mission_raw import MissionRawError
-
     items, _ = mission_items(PATROL, spec())
     plan = json.loads(qgc_plan_text(items, spec()))
     del plan["geoFence"]
@@ -375,7 +388,6 @@ def test_wpl_layout_that_the_parsers_do_not_enforce(tmp_path):
 
 
 def test_wpl_loads_in_pymavlink(tmp_path):
-    mavwp = pytest.importorskip("pymavlink.mavwp")
     items, _ = mission_items(PATROL, spec(laps=3))
     out = tmp_path / "m.waypoints"
     out.write_text(wpl_text(items, spec(laps=3)), encoding="utf-8", newline="")
@@ -408,7 +420,9 @@ def test_wpl_loads_in_mavsdk_row_for_row(tmp_path, px4):
 
 
 def _local(lon: float, lat: float, alt: float) -> tuple[float, float, float]:
-    return geodetic_to_enu(lat, lon, alt, ORIGIN)
+    """Local metres of a file's point, by pymap3d (not ltlplan's inverse of its own map)."""
+    e, n, u = pymap3d.geodetic2enu(lat, lon, alt, ORIGIN.lat, ORIGIN.lon, ORIGIN.alt)
+    return float(e), float(n), float(u)
 
 
 def test_geojson_points_path_and_amsl_altitudes(tmp_path):
@@ -519,19 +533,19 @@ def test_write_mission_returns_path_prefixed_warnings_and_local_formats_need_no_
     ("G !obs & G F span1 & G F span2", "loiter", True),
 ])
 def test_real_plan_on_the_towers_site(formula, end, jumps):
-    from ltlplan.geometry import labels_at
     from ltlplan.planning import plan
-    from ltlplan.workspace import load_workspace
 
-    ws = load_workspace("workspaces/towers.yaml")
-    result = plan(ws, formula=formula)
+    site = Path(__file__).resolve().parent.parent / "workspaces" / "towers.yaml"
+    result = plan(site, formula=formula)
     home = (result.waypoints[0].x, result.waypoints[0].y)  # the start cell's centre
 
+    # the letters along a leg and at home from the oracle's geometry, not ltlplan's
     def labels_along(p, q):
         t = np.linspace(0.0, 1.0, 200)[:, None]
-        return labels_at(ws.obstacles, ws.regions, np.asarray(p) + t * np.subtract(q, p))
+        pts = np.asarray(p) + t * np.subtract(q, p)
+        return [tuple(sorted(lab)) for lab in oracle.labels_of_points(site, pts)]
 
-    (home_labels,) = labels_at(ws.obstacles, ws.regions, [home])
+    (home_labels,) = labels_along(home, home)[:1]
     s = MissionSpec(ORIGIN, ALT, home, laps=2)
     items, warnings = mission_items(result.waypoints, s, result.formula, result.aps,
                                     labels_along, home_labels)

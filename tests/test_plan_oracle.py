@@ -114,7 +114,8 @@ def _start(draw, data) -> dict:
     # A line's clearance and a corridor's band are decided in floating point, by ltlplan and
     # by the oracle alike: keep cell centres 1e-6 (a corridor's round corner: 1 % of its
     # radius) away from those boundaries, where rounding rather than the contract would decide.
-    assume(not oracle.doubtful_cells(site))
+    # The same holds for the start itself, which ltlplan refuses inside a keep-out.
+    assume(not oracle.doubtful_cells(site) and not oracle.doubtful_points(site, [(sx, sy)]))
     return data
 
 
