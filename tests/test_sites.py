@@ -1,19 +1,19 @@
-"""The shipped site library: each workspace's stated classification, and the feasible ones
-flown noise-free to a satisfied formula, recomputed from the trajectory."""
+"""The shipped site library: each workspace's stated classification and the oracle's optimum,
+and the feasible ones flown noise-free to a satisfied formula, recomputed from the trajectory
+with the oracle's geometry and Spot."""
 
 from __future__ import annotations
 
+import itertools
+import math
 import re
 from pathlib import Path
 
-import numpy as np
+import oracle
 import pytest
 
-from ltlplan.geometry import labels_at
-from ltlplan.interfaces.spot import lasso_word_accepted, parse_formula
-from ltlplan.planning import check
+from ltlplan.planning import check, plan
 from ltlplan.sim.simulate import simulate
-from ltlplan.sim.trace import collapse
 
 ROOT = Path(__file__).resolve().parent.parent
 SITES = sorted((ROOT / "workspaces").glob("*.yaml"))
@@ -23,6 +23,18 @@ def expected(path: Path) -> str:
     match = re.search(r"Expected: (feasible|possibly_feasible|infeasible)", path.read_text())
     assert match, f"{path.name} states no expected classification"
     return match.group(1)
+
+
+def formula_of(spec: Path) -> str:
+    return " ".join(line.split("#")[0] for line in spec.read_text().splitlines()).strip()
+
+
+def collapse(letters) -> list:
+    out = []
+    for lab in letters:
+        if not out or out[-1] != lab:
+            out.append(lab)
+    return out
 
 
 def test_every_site_has_a_spec_file():
@@ -36,6 +48,20 @@ def test_site_classification_is_the_stated_one(site):
     assert result.classification == expected(site), result.reason
 
 
+@pytest.mark.parametrize("site", SITES, ids=lambda p: p.stem)
+def test_site_plan_is_the_oracles(site):
+    """Lines, corridors and polygons of real sites: class and optimal cost as the oracle's."""
+    formula = formula_of(ROOT / "specs" / f"{site.stem}.ltl")
+    result = plan(site, formula=formula)
+    safe = oracle.optimal_cost(site, formula)
+    relaxed = oracle.optimal_cost(site, formula, relaxed=True) if safe is None else None
+    want = "feasible" if safe is not None else (
+        "possibly_feasible" if relaxed is not None else "infeasible")
+    assert result.classification == want, result.reason
+    if want != "infeasible":
+        assert result.cost == pytest.approx(safe if safe is not None else relaxed, abs=1e-9)
+
+
 @pytest.mark.parametrize("site", [s for s in SITES if expected(s) == "feasible"],
                          ids=lambda p: p.stem)
 def test_feasible_site_is_flown_to_a_satisfied_formula(site):
@@ -43,16 +69,19 @@ def test_feasible_site_is_flown_to_a_satisfied_formula(site):
     r = simulate(site, spec_file=spec, noise_scale=0)
     m = r.metrics[0]
     assert m.reached and m.spec_satisfied and m.min_clearance >= 0
-    # recompute the verdict from the positions alone: labels, collapsed, hovering at the end
-    ws = r.workspace
+    # recompute the verdict from the positions alone, with the oracle's labels: collapsed,
+    # hovering at the end forever
     xy = r.rollouts.states[: m.steps, 0, :2]
-    word = collapse(labels_at(ws.obstacles, ws.regions, xy))
-    formula = parse_formula(" ".join(
-        line.split("#")[0] for line in spec.read_text().splitlines()))
-    assert lasso_word_accepted(formula, word[:-1], word[-1:], ws.aps)
-    assert not lasso_word_accepted(formula, [(), *word[:1]], [()], ws.aps) or len(word) == 1
-    hard = np.min([ob.distance(xy) - ob.keep_out(relaxed=True) for ob in ws.obstacles], axis=0)
-    assert hard.min() > 0
+    word = collapse(oracle.labels_of_points(site, xy))
+    formula, aps = formula_of(spec), oracle.all_aps(site)
+    assert oracle.accepts(formula, oracle.lasso_word(word[:-1], word[-1:], aps))
+    # the check can fail: the first letter held forever satisfies none of these missions
+    assert not oracle.accepts(formula, oracle.lasso_word([], word[:1], aps))
+    # clear of every safety radius (a line's clearance included), by the oracle's distances
+    obstacles = oracle.as_site(site).obstacles
+    clearance = min(o.distance(x, y) - o.keep_out(False) for o in obstacles for x, y in xy)
+    assert clearance >= 0
+    assert math.isclose(clearance, m.min_clearance, abs_tol=1e-6), (clearance, m.min_clearance)
 
 
 def test_blocked_span_is_only_blocked_for_the_blocked_span():
@@ -73,10 +102,10 @@ def test_recurrent_span_patrol_is_flown_lap_after_lap():
     assert r.plan.suffix_cost > 0 and r.flight.last_lap_start is not None
     assert m.reached and m.spec_satisfied and m.min_clearance >= 0
     # each span is inspected end to end twice: count entries into its _end piece
-    ws = r.workspace
-    ends = {reg.name: reg for reg in ws.regions if reg.name.endswith("_end")}
+    ends = {name: shape for name, shape in oracle.as_site(site).regions if name.endswith("_end")}
+    assert set(ends) == {"span1_end", "span2_end"}
     xy = r.rollouts.states[: m.steps, 0, :2]
-    for name, region in ends.items():
-        inside = region.contains(xy)
-        entries = int(np.sum(inside[1:] & ~inside[:-1]))
+    for name, shape in ends.items():
+        inside = [shape.contains(x, y) for x, y in xy]
+        entries = sum(b and not a for a, b in itertools.pairwise(inside))
         assert entries >= 2, name
