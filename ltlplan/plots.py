@@ -8,12 +8,11 @@ state alone. Every shape draws itself (the shape protocol's ``draw``).
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from ltlplan.export.files import Staging
 from ltlplan.sim.simulate import clearances
 from ltlplan.workspace import Workspace
 
@@ -118,14 +117,7 @@ def save_timeseries(result, path: str | Path, k: int = 0) -> Path:
 
 def _save(fig: Figure, path: str | Path) -> Path:
     """Write the figure as a PNG at ``path``, whole or not at all; return the path."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
-
+    with Staging() as stage:
+        fig.savefig(stage.path(path), dpi=120, bbox_inches="tight")
+        stage.commit()
+    return Path(path)
