@@ -17,7 +17,7 @@ from typing import Any
 import yaml
 
 from ltlplan.exceptions import InputError
-from ltlplan.geometry import OBS, Disc, Obstacle, Polygon, Rect, Region, corridor, line_length
+from ltlplan.geometry import OBS, Corridor, Disc, Obstacle, Polygon, Rect, Region, line_length
 
 NAME_RE = re.compile(r"[a-z_][a-z0-9_]*\Z")
 
@@ -423,15 +423,12 @@ def _inspection_regions(r: _Reader, items: list, obstacles) -> tuple[Region, ...
         start, stop = lo * length, hi * length
         if stop - start < width:
             raise r.fail(where, f"the stretch is {stop - start:.3g} m, shorter than width {width}")
-        shapes = {
-            name: corridor(line.core, start, stop, standoff, width, side),
-            f"{name}_start": corridor(line.core, start, start + width, standoff, width, side),
-            f"{name}_end": corridor(line.core, stop - width, stop, standoff, width, side),
-        }
-        for ap, geom in shapes.items():
+        band = Corridor(line.core, start, stop, standoff, width, side)
+        shapes = {name: band, f"{name}_start": band.head(), f"{name}_end": band.tail()}
+        for ap, shape in shapes.items():
             if ap != name:
                 r.name(ap, f"{where}.name (its '{ap[len(name):]}' part)")
-            regions.append(Region(ap, Polygon(geom)))
+            regions.append(Region(ap, shape))
     return tuple(regions)
 
 
