@@ -48,19 +48,26 @@ def _check_run_costs(d):
     assert d["cost"] == pytest.approx(d["prefix_cost"] + d["alpha"] * d["suffix_cost"], abs=1e-9)
 
 
-def _check_plan_json(d, cls):
+def _check_plan_json(d, cls, data, formula):
+    """The plan JSON's keys, and its numbers and labels recomputed by Spot and the oracle."""
     assert PLAN_KEYS <= set(d), PLAN_KEYS - set(d)
     assert d["classification"] == cls
     assert d["feasible"] is (cls == "feasible")
-    for key in ("automaton", "product"):
-        assert isinstance(d[key]["states"], int) and isinstance(d[key]["edges"], int), d[key]
+    aut = oracle.translate(formula)
+    assert d["automaton"]["states"] == aut.num_states()
+    assert d["automaton"]["edges"] == sum(len(list(aut.out(q))) for q in range(aut.num_states()))
+    # the reachable product of the labels the plan was made with (relaxed when possibly so)
+    sizes = {oracle.build_product(data, formula, r).graph.number_of_nodes() for r in
+             ((cls == "possibly_feasible",) if cls != "infeasible" else (False, True))}
+    assert d["product"]["states"] in sizes, (d["product"], sizes)
     for key in ("translate", "search", "total"):
         assert isinstance(d["timings"][key], (int, float)) and d["timings"][key] >= 0
-    for p in d["prefix"] + d["suffix"]:
+    relaxed = cls == "possibly_feasible"
+    for p in d["prefix"] + d["suffix"] + d["waypoints"]:
         assert {"x", "y", "labels"} <= set(p)
-        assert p["labels"] == sorted(p["labels"])
+        assert p["labels"] == sorted(oracle.labels_of_points(data, [(p["x"], p["y"])], relaxed)[0])
     for w in d["waypoints"]:
-        assert {"x", "y", "labels", "phase"} <= set(w)
+        assert w["phase"] in ("prefix", "suffix")
     if cls == "infeasible":
         assert d["cost"] is None and d["prefix_cost"] is None and d["suffix_cost"] is None
     else:
@@ -78,11 +85,19 @@ def test_plan_exit_code_and_json(case, cli_subprocess, write_ws):
     assert proc.returncode == code, (proc.returncode, proc.stderr)
     d = strict_json(proc.stdout)
     cls = case.split("_enclosed")[0].split("_unsat")[0]
-    _check_plan_json(d, cls)
+    _check_plan_json(d, cls, data, formula)
     assert d["alpha"] == 1.0
     if cls != "infeasible":
         want = oracle.optimal_cost(path, formula, relaxed=(cls == "possibly_feasible"))
         assert d["cost"] == pytest.approx(want, abs=1e-9)
+
+
+REASONS = {  # what each case's reason must name
+    "feasible": [],
+    "possibly_feasible": ["safety"],
+    "infeasible_enclosed": ["tower", "goal"],
+    "infeasible_unsat": ["unsatisfiable"],
+}
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -93,9 +108,16 @@ def test_check_exit_code_and_json(case, cli, write_ws):
     assert proc.returncode == code, (proc.returncode, proc.stderr)
     d = strict_json(proc.stdout)
     assert CHECK_KEYS <= set(d), CHECK_KEYS - set(d)
-    assert d["classification"] == case.split("_enclosed")[0].split("_unsat")[0]
-    assert isinstance(d["reason"], str) and d["reason"]
-    assert isinstance(d["warnings"], list)
+    cls = d["classification"]
+    assert cls == case.split("_enclosed")[0].split("_unsat")[0]
+    assert cls == oracle.classify(data, formula)
+    assert d["reason"].strip(), "every class has a reason"
+    for word in REASONS[case]:
+        assert word in d["reason"].lower(), (word, d["reason"])
+    if case == "possibly_feasible":
+        assert "north" in d["reason"] or "south" in d["reason"], d["reason"]
+    # every case's formula has G !obs: nothing to warn about
+    assert d["warnings"] == []
 
 
 def test_alpha_in_json(cli, write_ws):
