@@ -61,6 +61,10 @@ ENCLOSED_WS = {
 }
 
 
+# What the shared sites looked like at import, for the guard that nothing mutates them.
+SNAPSHOTS = tuple(json.dumps(d, sort_keys=True) for d in (BASE_WS, GAP_WS, ENCLOSED_WS))
+
+
 def ws_dict(base=None, **changes) -> dict:
     """A deep copy of a workspace dict with top-level keys replaced."""
     d = copy.deepcopy(BASE_WS if base is None else base)

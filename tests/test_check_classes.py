@@ -19,10 +19,10 @@ def test_feasible():
     result = check(ws, formula="G !obs & F goal")
     assert result.classification == "feasible"
     assert oracle.classify(BASE_WS, "G !obs & F goal") == "feasible"
-    assert result.warnings == () or list(result.warnings) == []
+    assert list(result.warnings) == []
     d = result.to_dict()
-    assert d["classification"] == "feasible"
     assert {"classification", "reason", "warnings", "discrete"} <= set(d)
+    assert d["classification"] == "feasible" and d["warnings"] == []
 
 
 def test_possibly_feasible_through_a_narrow_gap():
@@ -118,7 +118,10 @@ def test_library_accepts_path_and_spec_file(tmp_path):
     want = oracle.optimal_cost(BASE_WS, "G !obs & G F goal & G F base", alpha=2.0)
     assert result.classification == "feasible"
     assert result.cost == pytest.approx(want, abs=1e-9)
-    assert result.alpha == 2.0
+    # alpha = 2 really weighs the cycle: the cost is not the alpha = 1 optimum
+    assert result.suffix_cost > 0
+    assert result.cost == pytest.approx(result.prefix_cost + 2.0 * result.suffix_cost, abs=1e-9)
+    assert want != pytest.approx(oracle.optimal_cost(BASE_WS, "G !obs & G F goal & G F base"))
     assert check(path, spec_file=spec).classification == "feasible"
 
 

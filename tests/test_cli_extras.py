@@ -7,6 +7,10 @@ import re
 import subprocess
 import sys
 
+import oracle
+import pytest
+import spot
+import yaml
 from click.testing import CliRunner
 
 from ltlplan.cli import main
@@ -48,11 +52,17 @@ def test_simulate_refuses_a_start_whose_lookahead_point_is_inside_a_barrier(tmp_
 
 
 def test_automaton_command_lists_spots_states():
-    res = CliRunner().invoke(main, ["automaton", "--formula", "G !obs & F goal"])
+    formula = "G !obs & F goal"
+    res = CliRunner().invoke(main, ["automaton", "--formula", formula])
     assert res.exit_code == 0
-    assert res.stdout.startswith("states: 2")
+    want = spot.translate(formula, "BA", "sbacc").num_states()
+    assert res.stdout.startswith(f"states: {want}")
     hoa = CliRunner().invoke(main, ["automaton", "--formula", "F a", "--format", "hoa"])
     assert hoa.stdout.startswith("HOA: v1") and "acc-name: Buchi" in hoa.stdout
+    # Spot reads the HOA back as an automaton of exactly F a (not merely some Buchi text)
+    back = spot.automaton(hoa.stdout)
+    assert spot.are_equivalent(back, spot.formula("F a"))
+    assert not spot.are_equivalent(back, spot.formula("G a"))
 
 
 def test_dot_holds_the_plan_lasso_in_bold(tmp_path):
@@ -71,5 +81,8 @@ def test_dot_holds_the_plan_lasso_in_bold(tmp_path):
     bold = re.findall(r"(\d+) -> (\d+) \[label=\"([\d.]+)\", penwidth=3", text)
     # one bold edge per move of the lasso: prefix, into suffix[0], around the suffix
     assert len(bold) == len(data["prefix"]) + len(data["suffix"])
-    assert sum(float(w) for _, _, w in bold) == data["prefix_cost"] + data["suffix_cost"]
+    # their weights add up to the oracle's optimum (F a: the suffix is a hover, cost 0)
+    site = yaml.safe_load(ws.read_text())
+    assert sum(float(w) for _, _, w in bold) == pytest.approx(
+        oracle.optimal_cost(site, "G !obs & F a"), abs=1e-6)
     assert "doublecircle" in text and "(2.5,1.5)" not in text  # obstacle cells are not there

@@ -3,10 +3,14 @@ and the key."""
 
 from __future__ import annotations
 
+import json
+
+import oracle
 import pytest
-from conftest import BASE_WS, ws_dict
+from conftest import BASE_WS, ENCLOSED_WS, GAP_WS, SNAPSHOTS, ws_dict
 
 from ltlplan.exceptions import InputError
+from ltlplan.planning import check
 from ltlplan.workspace import load_workspace, workspace_from_dict
 
 FILE = "sites/bad.yaml"
@@ -106,8 +110,13 @@ def test_start_inside_safety_radius():
 
 def test_start_on_safety_circle_is_allowed():
     """Outside means distance >= safety radius (an obstacle's AP is strictly inside)."""
-    ws = workspace_from_dict(ws_dict(start={"x": 3.75, "y": 2.0}), FILE)
-    assert ws.start[:2] == (3.75, 2.0)
+    data = ws_dict(start={"x": 3.75, "y": 2.0})
+    # the test's premise, by the oracle: the start is exactly on the circle, not inside
+    assert "tower" not in oracle.labels_of_points(data, [(3.75, 2.0)])[0]
+    assert "tower" in oracle.labels_of_points(data, [(3.7499, 2.0)])[0]
+    ws = workspace_from_dict(data, FILE)
+    assert check(ws, formula="G !obs & F goal").classification == oracle.classify(
+        data, "G !obs & F goal") == "feasible"
 
 
 def test_start_outside_bounds():
@@ -225,9 +234,13 @@ def test_invalid_workspace_via_cli_exit_2(data, key, cli, write_ws):
         assert key in first, first
 
 
-def test_base_ws_unchanged():
-    """Guard: the shared BASE_WS dict is not mutated by the helpers."""
-    assert BASE_WS["grid"] == {"resolution": 0.5, "connectivity": 8}
+def test_shared_sites_unchanged():
+    """Guard: the shared site dicts are not mutated by the helpers or by ltlplan's reader
+    (compared whole with the snapshot conftest took at import)."""
+    for data, snapshot in zip((BASE_WS, GAP_WS, ENCLOSED_WS), SNAPSHOTS, strict=True):
+        workspace_from_dict(data, FILE)
+        ws_dict(data, spec="F goal")
+        assert json.dumps(data, sort_keys=True) == snapshot
 
 
 @pytest.mark.parametrize("name", ["xor", "first_match"])
@@ -250,7 +263,9 @@ def test_accepted_name_is_usable_in_a_formula(name, where):
     from ltlplan.planning import plan
 
     try:
-        plan(ws, formula=formula)
+        result = plan(ws, formula=formula)
     except InputError as err:
         assert f"{where}[0].name" in str(err).splitlines()[0]
         assert "cannot parse" not in str(err)
+    else:  # accepted: then it plans what the oracle plans
+        assert result.classification == oracle.classify(data, formula)
