@@ -492,7 +492,11 @@ def test_kml_is_well_formed_with_escaped_labels_and_absolute_altitudes(tmp_path)
     assert float(home.split(",")[2]) == ORIGIN.alt
     # characters XML 1.0 cannot hold are replaced, not written raw
     bad = [Waypoint(0.0, 0.0, ("x\x01y",), "prefix")]
-    ET.fromstring(kml_text(bad, spec()))
+    text = kml_text(bad, spec())
+    assert "\x01" not in text
+    labels = [d.findtext(f"{K}value") for d in ET.fromstring(text).iter(f"{K}Data")
+              if d.get("name") == "labels"]
+    assert len(labels) == 1 and labels[0].startswith("x") and labels[0].endswith("y")
 
 
 # ---------------------------------------------------------------- write_mission
