@@ -1,7 +1,6 @@
 """The compiled kernels of the closed loop, checked against independent computations.
 
-Barriers against :meth:`Obstacle.distance_and_normal` and shapely; region tests against
-shapely; the whole control law against a numpy transcription of its formulas with cvxpy
+Barriers against shapely's distances and nearest points; region tests against shapely; the whole control law against a numpy transcription of its formulas with cvxpy
 solving the QPs; the unicycle step against its formula; and the rollouts for independence of
 threads, batch and the polygon band. (The compiled QP solver and the max-min LP are checked
 by tests/test_qp.py, which runs on them.)
@@ -13,24 +12,17 @@ import dataclasses
 import itertools
 import threading
 
-import numba
 import numpy as np
 import pytest
 import shapely
 
 import ltlplan.sim.simulate as sim
-from ltlplan.control import kernels as kn
-from ltlplan.control.controller import (
-    FALLBACK,
-    HOLD,
-    NOMINAL,
-    RELAXED,
-    ControlLaw,
-    barriers,
-    obstacle_arrays,
-)
+from ltlplan.control.controller import ControlLaw, barriers
+from ltlplan.control.modes import FALLBACK, HOLD, MODE_NAMES, NOMINAL, RELAXED
 from ltlplan.control.qp import max_min_rate_batch, solve_qp_batch
 from ltlplan.geometry import Disc, Obstacle, Polygon, Rect, Region, corridor
+from ltlplan.geometry import compiled as gc
+from ltlplan.sim import rollout, unicycle
 from ltlplan.sim.dynamics import unicycle_step, wrap_angle
 from ltlplan.sim.simulate import FlightPlan, fly, simulate
 from ltlplan.workspace import load_workspace
@@ -73,15 +65,23 @@ def test_barriers_match_obstacle_distance_and_normal():
     look = 0.2
     bars = barriers(OBSTACLES, q, look)
     for k, ob in enumerate(OBSTACLES):
-        dist, normal = ob.distance_and_normal(q)
-        np.testing.assert_allclose(bars.dist[:, k], dist, rtol=0, atol=1e-12)
-        # independent of geometry.py: shapely's distance to the core
-        ref = shapely.distance(ob.shape, shapely.points(q))
-        np.testing.assert_allclose(bars.dist[:, k], ref, rtol=0, atol=1e-9)
-        away = dist > 1e-9
-        np.testing.assert_allclose(bars.normal[away, k], normal[away], rtol=0, atol=1e-9)
-        on_core = dist == 0
-        assert on_core.sum() >= len(ob.core)
+        # independent of the project's geometry: shapely's distance and nearest point
+        core = shapely.Point(ob.core[0]) if len(ob.core) == 1 else shapely.LineString(ob.core)
+        dist = shapely.distance(core, shapely.points(q))
+        np.testing.assert_allclose(bars.dist[:, k], dist, rtol=0, atol=1e-9)
+        nearest = shapely.get_coordinates(shapely.shortest_line(core, shapely.points(q)))[::2]
+        away = dist > 1e-6
+        normal = (q - nearest) / np.where(away, dist, 1.0)[:, None]
+        # at a joint's bisector both segments are nearest and the normals differ
+        on_bisector = np.zeros(len(q), dtype=bool)
+        if len(ob.core) > 2:
+            seg_d = np.stack([shapely.distance(shapely.LineString(pair), shapely.points(q))
+                              for pair in itertools.pairwise(ob.core)], 1)
+            on_bisector = np.sort(seg_d, 1)[:, 1] - seg_d.min(1) < 1e-9
+        ok = away & ~on_bisector
+        np.testing.assert_allclose(bars.normal[ok, k], normal[ok], rtol=0, atol=1e-6)
+        on_core = bars.dist[:, k] == 0
+        assert on_core.sum() >= len(ob.core) and np.all(dist[on_core] < 1e-12)
         np.testing.assert_array_equal(bars.normal[on_core, k], [[1.0, 0.0]] * on_core.sum())
         np.testing.assert_allclose(np.linalg.norm(bars.normal[:, k], axis=1), 1.0, atol=1e-12)
         # the gradient really is the distance's: a step along it grows the distance by it
@@ -97,12 +97,13 @@ def test_barriers_match_obstacle_distance_and_normal():
 
 
 def test_obstacle_arrays_layout():
-    seg, optr, opoint, obs = obstacle_arrays(OBSTACLES)
-    assert optr.tolist() == [0, 1, 4, 5]
-    assert opoint.tolist() == [True, False, False]
-    assert seg[0].tolist() == [2.0, 5.0, 2.0, 5.0]  # a point is a degenerate segment
-    assert seg[1:4].tolist() == [[0, 0, 4, 1], [4, 1, 1, 3], [1, 3, 6, 3]]
-    assert obs.tolist() == [[1.0, 0.5, 1.0], [1.5, 1.5, 0.0], [0.8, 0.3, 1.0]]
+    arrays = gc.obstacle_arrays(OBSTACLES)
+    assert arrays.ptr.tolist() == [0, 1, 4, 5]
+    assert arrays.seg[0].tolist() == [2.0, 5.0, 2.0, 5.0]  # a point is a degenerate segment
+    assert arrays.seg[1:4].tolist() == [[0, 0, 4, 1], [4, 1, 1, 3], [1, 3, 6, 3]]
+    assert arrays.safety.tolist() == [1.0, 1.5, 0.8]
+    assert arrays.hard.tolist() == [0.5, 1.5, 0.3]
+    assert arrays.soft.tolist() == [True, False, True]
 
 
 # ---------------------------------------------------------------- regions
@@ -121,12 +122,12 @@ def make_regions():
         Region("multi", Polygon(multi)),
         Region("line", Polygon(shapely.LineString([(0, 0), (1, 1)]))),  # not a polygon
     ]
-    return regions, kn.region_arrays(regions)
+    return regions, gc.region_arrays(regions)
 
 
 def test_region_kinds():
     _, (rkind, rdat, rptr, _) = make_regions()
-    assert rkind.tolist() == [kn.R_DISC, kn.R_RECT] + [kn.R_POLYGON] * 4 + [kn.R_PYTHON]
+    assert rkind.tolist() == [gc.KIND_DISC, gc.KIND_RECT] + [gc.KIND_POLYGON] * 4 + [gc.KIND_PYTHON]
     assert rdat[0, :3].tolist() == [1.0, 2.0, 1.5] and rdat[1].tolist() == [0, 0, 4, 3]
     # the holed square: two closed rings of four edges; the multipolygon: two of four
     assert rptr[5] - rptr[4] == 8 and rptr[6] - rptr[5] == 8 and rptr[7] == rptr[6]
@@ -144,7 +145,8 @@ def region_probe(rng, region):
 
 
 def test_region_containment_matches_shapely():
-    regions, (rkind, rdat, rptr, redges) = make_regions()
+    regions, arrays = make_regions()
+    rkind = arrays.kind
     rng = np.random.default_rng(2)
     for r, region in enumerate(regions):
         pts, n_random = region_probe(rng, region)
@@ -156,17 +158,17 @@ def test_region_containment_matches_shapely():
             c, rad = np.array(region.shape.center), region.shape.radius
             pts = np.vstack([pts, c + [[rad, 0], [0, rad], [-rad, 0]]])
         out = np.empty(len(pts), dtype=np.int64)
-        kn.regions_batch(r, pts, rkind, rdat, rptr, redges, 1e-9, out)
+        gc.regions_batch(r, pts, arrays, 1e-9, out)
         truth = region.contains(pts)
         if not isinstance(region.shape, Disc):  # a disc's shapely geometry is a 128-gon
             exact = shapely.intersects_xy(region.shape.geometry, pts[:, 0], pts[:, 1])
             assert np.array_equal(truth, exact)
         decided = out >= 0
         assert np.array_equal(out[decided] == 1, truth[decided]), region.name
-        if rkind[r] == kn.R_PYTHON:
+        if rkind[r] == gc.KIND_PYTHON:
             assert not decided.any()
             continue
-        if rkind[r] in (kn.R_DISC, kn.R_RECT):
+        if rkind[r] in (gc.KIND_DISC, gc.KIND_RECT):
             assert decided.all()
             continue
         # polygons: all but the boundary points are decided, and those are left to shapely
@@ -338,8 +340,12 @@ def test_unicycle_step_and_wrap_match_their_formulas():
         np.testing.assert_array_equal(out[:, 2], ref[:, 2])
     angles = np.r_[np.linspace(-20, 20, 4001), np.pi, -np.pi, 3 * np.pi, -3 * np.pi, 0.0,
                    np.nextafter(np.pi, 4), np.nextafter(-np.pi, -4)]
-    wrapped = np.array([kn.wrap(a) for a in angles])
-    np.testing.assert_array_equal(wrapped, wrap_angle(angles))
+    wrapped = np.array([unicycle.wrap(a) for a in angles])
+    ref = np.mod(angles + np.pi, 2 * np.pi) - np.pi
+    ref[ref == -np.pi] = np.pi
+    np.testing.assert_array_equal(wrapped, ref)
+    np.testing.assert_array_equal(wrap_angle(angles), ref)
+    assert wrap_angle(angles.reshape(-1, 1)).shape == (len(angles), 1)
     assert np.all((wrapped > -np.pi) & (wrapped <= np.pi))
 
 
@@ -355,32 +361,31 @@ def assert_same_rollouts(a, b):
         assert np.array_equal(value, getattr(b, name), equal_nan=True), name
 
 
-@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two threads")
 def test_rollouts_do_not_depend_on_the_threads(monkeypatch):
     ws = load_workspace("workspaces/narrow_gap.yaml")
-    monkeypatch.setattr(kn, "CHUNK", 2)  # 7 rollouts in 4 tasks
+    base = simulate(ws, runs=7, seed=5)
+    law = ControlLaw(ws.obstacles, ws.vehicle, ws.controller, mode=RELAXED)
     threads = []
-    original = kn.fly_serial
+    original = rollout.fly_serial
 
     def spy(ids, *args):
         threads.append(threading.current_thread().name)
         return original(ids, *args)
 
-    monkeypatch.setattr(kn, "fly_serial", spy)
-    before = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        one = simulate(ws, runs=7, seed=5).rollouts
-        assert set(threads) == {threading.main_thread().name}
-        threads.clear()
-        numba.set_num_threads(2)
-        two = simulate(ws, runs=7, seed=5).rollouts
-        # four tasks per block of steps, on the pool (which worker takes each is up to the OS)
-        assert len(threads) >= 4 and len(threads) % 4 == 0
-        assert all(t.startswith("ltlplan-fly") for t in threads)
-    finally:
-        numba.set_num_threads(before)
+    monkeypatch.setattr(rollout, "fly_serial", spy)
+    with rollout.RolloutPool(threads=1, chunk=2) as pool:
+        one = fly(ws, law, base.flight, runs=7, seed=5, pool=pool)
+    assert set(threads) == {threading.main_thread().name}
+    threads.clear()
+    with rollout.RolloutPool(threads=2, chunk=2) as pool:  # 7 rollouts in 4 tasks
+        two = fly(ws, law, base.flight, runs=7, seed=5, pool=pool)
+        workers = pool._pool
+    # four tasks per block of steps, on the pool (which worker takes each is up to the OS)
+    assert len(threads) >= 4 and len(threads) % 4 == 0
+    assert all(t.startswith("ltlplan-fly") for t in threads)
+    assert workers is not None and workers._shutdown  # the pool was closed on exit
     assert_same_rollouts(one, two)
+    assert_same_rollouts(one, base.rollouts)
 
 
 def test_lockstep_rollouts_are_the_single_ones():
@@ -404,57 +409,105 @@ def test_lockstep_rollouts_are_the_single_ones():
 def test_polygon_band_is_answered_by_shapely(monkeypatch):
     """Widening the undecided band sends many region tests to Python, changing nothing."""
     site, spec = "workspaces/substation.yaml", "specs/substation.ltl"
-    plain = simulate(site, spec_file=spec, runs=3, seed=4).rollouts
+    plain = simulate(site, spec_file=spec, runs=3, seed=4)
+    ws = plain.workspace
+    law = ControlLaw(ws.obstacles, ws.vehicle, ws.controller)
     asked = []
-    original = sim.answer_requests
+    original = sim.answer_region_requests
 
-    def counting(law, ids, io, regions=None, region_io=None):
-        asked.append(int((io[2][ids] == kn.REQ_REGION).sum()))
-        return original(law, ids, io, regions, region_io)
+    def counting(regions, ids, req):
+        asked.append(int((req.region[ids] >= 0).sum()))
+        return original(regions, ids, req)
 
-    monkeypatch.setattr(sim, "answer_requests", counting)
-    monkeypatch.setattr(kn, "REGION_BAND", 0.05)
-    wide = simulate(site, spec_file=spec, runs=3, seed=4).rollouts
+    monkeypatch.setattr(sim, "answer_region_requests", counting)
+    narrow = fly(ws, law, plain.flight, runs=3, seed=4)
+    assert sum(asked) == 0
+    wide = fly(ws, law, plain.flight, runs=3, seed=4, region_band=0.05)
     assert sum(asked) >= 5
-    assert_same_rollouts(plain, wide)
+    assert_same_rollouts(plain.rollouts, narrow)
+    assert_same_rollouts(plain.rollouts, wide)
 
 
 def test_backends_agree_through_the_whole_fallback_chain():
     """From starts inside the barriers (which simulate refuses) with alpha = 4, the chain
-    runs to the max-min input; cvxpy answering the law's requests flies the same."""
+    runs to the max-min input; cvxpy and OSQP answering the law's requests fly the same."""
     ws0 = load_workspace(PAPER)
     ws = dataclasses.replace(ws0, start=(1.7, 4.9, 0.3), controller=dataclasses.replace(
         ws0.controller, t_max=3.0, alpha=4.0))
     fp = FlightPlan(np.array([[8.0, 8.0]]), (frozenset({"goal"}),), None)
     for mode in (NOMINAL, RELAXED):
-        out = [fly(ws, ControlLaw(ws.obstacles, ws.vehicle, ws.controller, mode=mode,
-                                  backend=backend), fp, runs=2, seed=3)
-               for backend in ("fast", "cvxpy")]
-        a, b = out
-        assert np.abs(a.states - b.states).max() < 1e-9
-        assert np.array_equal(a.mode, b.mode)
-        assert np.array_equal(a.fallback_steps, b.fallback_steps)
-        assert np.array_equal(a.relaxed_steps, b.relaxed_steps)
+        a, b, c = (fly(ws, ControlLaw(ws.obstacles, ws.vehicle, ws.controller, mode=mode,
+                                      backend=backend), fp, runs=2, seed=3)
+                   for backend in ("fast", "cvxpy", "osqp"))
+        for other, tol in ((b, 1e-9), (c, 1e-6)):
+            assert np.abs(a.states - other.states).max() < tol
+            assert np.array_equal(a.mode, other.mode)
+            assert np.array_equal(a.fallback_steps, other.fallback_steps)
+            assert np.array_equal(a.relaxed_steps, other.relaxed_steps)
         # the max-min input was used: fallbacks beyond those the relaxed QP answered
         assert np.all(a.fallback_steps > (a.relaxed_steps if mode == NOMINAL else 0))
         modes = a.mode[a.alive]
-        assert (modes == sim.MODE_NAMES.index(FALLBACK)).any()
-        assert (modes == sim.MODE_NAMES.index(mode)).any()
+        assert (modes == MODE_NAMES.index(FALLBACK)).any()
+        assert (modes == MODE_NAMES.index(mode)).any()
 
 
 def test_unknown_backend_is_refused():
     ws = load_workspace(PAPER)
-    law = ControlLaw(ws.obstacles, ws.vehicle, ws.controller, backend="osqp")
-    with pytest.raises(ValueError, match="fast, cvxpy"):
+    law = ControlLaw(ws.obstacles, ws.vehicle, ws.controller, backend="gurobi")
+    with pytest.raises(ValueError, match="fast, cvxpy, osqp"):
         law.inputs(np.zeros((1, 3)), np.zeros((1, 2)))
 
 
 def test_region_disc_contains_point_exactly_like_geometry():
     # the compiled disc test is geometry's: hypot(p - c) <= r, boundary included
     region = Region("d", Disc((0.1, 0.2), 0.3))
-    arrays = kn.region_arrays([region])
+    arrays = gc.region_arrays([region])
     pts = np.array([[0.4, 0.2], [0.1, 0.5], [0.1, -0.1 + 1e-17], [0.4000000001, 0.2]])
     out = np.empty(len(pts), dtype=np.int64)
-    kn.regions_batch(0, pts, *arrays, 1e-9, out)
+    gc.regions_batch(0, pts, arrays, 1e-9, out)
     assert (out == 1).tolist() == region.contains(pts).tolist()
     assert (out >= 0).all()
+
+
+def test_osqp_backend_is_registered_and_flies_the_fast_trajectories():
+    """The third backend, registered in one place, is offered and flies like the fast one
+    (the paper scene, where the QP is in charge for a while, and a noisy substation run)."""
+    from ltlplan.control.qp import backend_help, backend_names
+
+    assert "osqp" in backend_names() and backend_help()["osqp"]
+    for site, spec, runs, t_max in ((PAPER, None, 1, 6.0),
+                                    ("workspaces/substation.yaml", "specs/substation.ltl", 2,
+                                     25.0)):
+        ws0 = load_workspace(site)
+        ws = dataclasses.replace(ws0, controller=dataclasses.replace(ws0.controller,
+                                                                       t_max=t_max))
+        noise = 0.0 if runs == 1 else 1.0
+        a = simulate(ws, spec_file=spec, runs=runs, noise_scale=noise, qp="fast").rollouts
+        b = simulate(ws, spec_file=spec, runs=runs, noise_scale=noise, qp="osqp").rollouts
+        assert (a.lam > 0).sum() > 20  # the QP was really in charge for a while
+        assert a.states.shape == b.states.shape
+        assert np.abs(a.states[..., :2] - b.states[..., :2]).max() < 1e-6
+        assert np.array_equal(a.mode, b.mode)
+
+
+def test_hot_kernels_count_no_references():
+    """Why the per-step kernels are compiled without reference counting (HOT_OPTIONS): with
+    it, numba increfs and decrefs the array arguments of every call (atomic operations that
+    doubled a step's cost in bench_sim); without it, the compiled code holds none. If a
+    numba release stops emitting them, the first assertion fails and the option can go."""
+    from numba import njit
+
+    from ltlplan.control import kernels
+
+    sig = kernels._QP_ITEM_SIG
+    opts = {k: v for k, v in gc.JIT_OPTIONS.items() if k != "cache"}
+    counted = njit(sig, **opts)(kernels.qp_item.py_func)
+    hot = njit(sig, **opts, _nrt=False)(kernels.qp_item.py_func)
+
+    def refcounts(dispatcher):
+        ir = next(iter(dispatcher.inspect_llvm().values()))
+        return ir.count("call void @NRT_incref") + ir.count("call void @NRT_decref")
+
+    assert refcounts(counted) > 0
+    assert refcounts(hot) == 0
+    assert gc.HOT_OPTIONS["_nrt"] is False

@@ -23,7 +23,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog, nnls
 
-from ltlplan.control import qp
+from ltlplan.control import qp, qp_cvxpy
 from ltlplan.control.qp import BACKENDS, QPBatchResult, max_min_rate_batch, solve_qp_batch
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -340,8 +340,8 @@ def test_shared_rows_and_empty_batch():
 
 def test_bad_arguments():
     x0, A, b = np.zeros((2, 2)), np.zeros((2, 3, 2)), np.ones((2, 3))
-    with pytest.raises(ValueError, match="fast.*cvxpy"):
-        solve_qp_batch(x0, A, b, backend="osqp")
+    with pytest.raises(ValueError, match="fast, cvxpy, osqp"):
+        solve_qp_batch(x0, A, b, backend="gurobi")
     with pytest.raises(ValueError, match="A must"):
         solve_qp_batch(x0, np.zeros((2, 3, 3)), b)
     with pytest.raises(ValueError, match="b must"):
@@ -367,7 +367,7 @@ def test_cvxpy_backend_retries_a_stalled_clarabel(monkeypatch):
 
     x0, A, b = [[3.0, 5.0], [0.2, -0.3]], [BOX, BOX], [[1, 1, 1, 1], [1, 1, 1, 1]]
     solve_qp_batch(x0, A, b, backend="cvxpy")  # build the problem of this shape
-    prob = qp._cvxpy_problem(4, 2)[0]
+    prob = qp_cvxpy.problem(4, 2)[0]
     real = prob.solve
     tight_calls = []
 
@@ -408,7 +408,7 @@ def test_cvxpy_backend_never_guesses_when_clarabel_stalls(monkeypatch):
 
     A, b = [[[1.0, 0.0], [0.0, 1.0]]], [[1.0, 1.0]]
     solve_qp_batch([[0.0, 0.0]], A, b, backend="cvxpy")  # build the problem of this shape
-    prob = qp._cvxpy_problem(2, 2)[0]
+    prob = qp_cvxpy.problem(2, 2)[0]
     real = prob.solve
 
     def stalling(*args, **kwargs):
@@ -429,7 +429,8 @@ def test_cvxpy_backend_handles_more_variables():
 
 
 def test_importing_does_not_import_cvxpy():
-    code = "import sys, ltlplan.control.qp; assert 'cvxpy' not in sys.modules"
+    code = ("import sys, ltlplan.control.qp; "
+            "assert not {'cvxpy', 'osqp', 'numba'} & set(sys.modules)")
     env = {
         **os.environ,
         "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
@@ -608,3 +609,41 @@ def test_hypothesis_max_min_rate(rates, lo, width):
     assert np.all(u >= lo) and np.all(u <= hi)
     best = max_min_by_linprog(A, c, lo, hi)
     assert abs(min_rate(u, A, c) - best) <= 1e-7 * (1 + abs(best))
+
+
+# -------------------------------------------------------- the registry
+
+
+def test_registry_names_and_help():
+    names = qp.backend_names()
+    assert names[:3] == ("fast", "cvxpy", "osqp") and set(BACKENDS) <= set(names)
+    assert set(qp.backend_help()) == set(names)
+    assert all(isinstance(h, str) and h for h in qp.backend_help().values())
+    assert [qp.get_backend(n).in_loop for n in names[:3]] == [True, False, False]
+
+
+def test_a_registered_backend_answers_the_loops_requests(monkeypatch):
+    """A backend registered by name is what the closed loop asks: one that records its
+    calls and delegates to cvxpy flies the fast backend's trajectory."""
+    import dataclasses
+
+    from ltlplan.sim.simulate import simulate
+    from ltlplan.workspace import load_workspace
+
+    calls = []
+
+    def recording(x0, A, b, w, tol):
+        calls.append(len(x0))
+        return qp_cvxpy.solve(x0, A, b, w, tol)
+
+    monkeypatch.setattr(qp, "_REGISTRY", dict(qp._REGISTRY))
+    qp.register_backend(qp.QPBackend("recording", "cvxpy, counted", recording))
+    assert "recording" in qp.backend_names()
+    with pytest.raises(ValueError, match="only the compiled solver"):
+        qp.register_backend(qp.QPBackend("bad", "", recording, in_loop=True))
+    ws = load_workspace(ROOT / "workspaces" / "paper_fig1.yaml")
+    ws = dataclasses.replace(ws, controller=dataclasses.replace(ws.controller, t_max=4.0))
+    a = simulate(ws, noise_scale=0, qp="fast").rollouts
+    b = simulate(ws, noise_scale=0, qp="recording").rollouts
+    assert sum(calls) == (a.lam > 0).sum() > 0  # one QP per step under the barrier
+    assert np.abs(a.states - b.states).max() < 1e-9

@@ -9,13 +9,22 @@ with n = 2 (the CBF-QP in the look-ahead velocity) or n = 3 (the relaxed mode
 with a slack variable).  The rollouts advance in lockstep, so the QPs arrive as
 a batch and are solved together.
 
-Two backends sit behind :func:`solve_qp_batch`:
+The backends sit behind :func:`solve_qp_batch`, registered by name in one table
+(:data:`_REGISTRY`; :func:`backend_names`, :func:`backend_help`), each either compiled into
+the closed loop (it answers the law's QPs in place) or answering the loop's QP requests
+from outside (see :mod:`ltlplan.control.kernels`):
 
 ``"fast"``
     Exact active-set enumeration, compiled (numba, :mod:`ltlplan.control.kernels`),
     item by item; the closed loop calls the same code per rollout.
 ``"cvxpy"``
-    The reference: one parametrised cvxpy problem per shape, solved by Clarabel.
+    The reference: one parametrised cvxpy problem per shape, solved by Clarabel
+    (:mod:`ltlplan.control.qp_cvxpy`).
+``"osqp"``
+    OSQP called directly (:mod:`ltlplan.control.qp_osqp`).
+
+Adding a backend is one module with a ``solve(x0, A, b, w, tol) -> (x, feasible)`` and one
+:class:`QPBackend` line in the table.
 
 :func:`max_min_rate_batch` is the last-resort fallback when even the relaxed
 QP is infeasible: the input in a box that maximises the smallest barrier rate.
@@ -23,18 +32,16 @@ QP is infeasible: the input in a box that maximises the smallest barrier rate.
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["BACKENDS", "QPBatchResult", "max_min_rate_batch", "solve_qp_batch"]
+from ltlplan.control import qp_cvxpy, qp_osqp
 
-#: Names accepted by the ``backend`` argument of :func:`solve_qp_batch`.
-BACKENDS: tuple[str, ...] = ("fast", "cvxpy")
+__all__ = ["BACKENDS", "QPBackend", "QPBatchResult", "backend_help", "backend_names",
+           "get_backend", "max_min_rate_batch", "register_backend", "solve_qp_batch"]
 
 # The fast backend's constants live with its compiled code, ltlplan.control.kernels:
 # row subsets spanning less than DEGENERATE = 1e-10 (rows are unit vectors: |sin| of the
@@ -44,17 +51,6 @@ BACKENDS: tuple[str, ...] = ("fast", "cvxpy")
 # size of the rounding error in a residual; the max-min LP's candidates may leave the box by
 # BOX_SLACK = 1e-9 (relative) by rounding only, and its least-norm tie-break may go TIE = 1e-13
 # (relative to the size of the rate terms) below the best smallest rate.
-
-# Clarabel's duality-gap tolerance for the reference backend.  Its default
-# (1e-8) and even 1e-9 leave errors up to ~1e-6 in x on random QPs; 1e-11
-# brings them to ~1e-8 where complementarity is strict, while 1e-12 sometimes
-# makes Clarabel stall.  `_polish` does the rest.
-_CLARABEL_GAP = 1e-11
-
-# Rows within this (relative) distance of Clarabel's solution count as active
-# when polishing it; Clarabel's x is good to a few 1e-6.
-_POLISH_ACTIVE = 1e-5
-
 
 @dataclass(frozen=True)
 class QPBatchResult:
@@ -70,6 +66,61 @@ class QPBatchResult:
 
     x: np.ndarray
     feasible: np.ndarray
+
+
+#: A backend's solver: (x0 (B, n), A (B, m, n), b (B, m), w (n,), tol) -> (x, feasible), on
+#: validated arrays; x holds NaN rows where infeasible.
+Solver = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float],
+                  tuple[np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class QPBackend:
+    """A QP backend: its name, a one-line description, its solver, and whether the closed
+    loop runs it compiled in place (``in_loop``) or hands it the law's QPs as requests."""
+
+    name: str
+    help: str
+    solve: Solver
+    in_loop: bool = False
+
+
+_REGISTRY: dict[str, QPBackend] = {}
+
+
+def register_backend(backend: QPBackend) -> QPBackend:
+    """Add ``backend`` to the registry (replacing one of the same name); return it.
+
+    Only the compiled exact solver can run inside the loop: a backend registered with
+    ``in_loop`` must be that solver.
+    """
+    if backend.in_loop and backend.solve is not _solve_fast:
+        raise ValueError(f"backend {backend.name!r}: only the compiled solver runs in the loop")
+    _REGISTRY[backend.name] = backend
+    return backend
+
+
+def backend_names() -> tuple[str, ...]:
+    """Return the names of the registered QP backends, in registration order.
+
+    >>> backend_names()[:3]
+    ('fast', 'cvxpy', 'osqp')
+    """
+    return tuple(_REGISTRY)
+
+
+def backend_help() -> dict[str, str]:
+    """Return a one-line description of each registered QP backend, by name."""
+    return {name: b.help for name, b in _REGISTRY.items()}
+
+
+def get_backend(name: str) -> QPBackend:
+    """Return the backend registered as ``name``; ValueError naming the known ones if none."""
+    backend = _REGISTRY.get(name)
+    if backend is None:
+        raise ValueError(f"unknown QP backend {name!r}; known backends: "
+                         f"{', '.join(backend_names())}")
+    return backend
 
 
 def solve_qp_batch(
@@ -94,9 +145,10 @@ def solve_qp_batch(
         unsatisfiable.
     weights : array_like, shape (n,), optional
         Positive diagonal weights ``w``; ones when omitted.
-    backend : {"fast", "cvxpy"}
-        ``"fast"`` (n <= 3) enumerates active sets exactly, in compiled code;
-        ``"cvxpy"`` solves each QP with Clarabel through cvxpy.
+    backend : str
+        A name of :func:`backend_names`: ``"fast"`` (n <= 3) enumerates active
+        sets exactly, in compiled code; ``"cvxpy"`` solves each QP with
+        Clarabel through cvxpy; ``"osqp"`` with OSQP.
     tol : float
         Feasibility tolerance.  The fast backend accepts a row when
         ``a.x - b <= tol * (1 + |b| + max|x|)`` after scaling the row to unit
@@ -147,14 +199,12 @@ def solve_qp_batch(
     >>> res.x[0].round(12).tolist(), bool(res.feasible[1]), bool(np.isnan(res.x[1]).all())
     ([1.0, 1.0], False, True)
     """
-    solver = _SOLVERS.get(backend)
-    if solver is None:
-        raise ValueError(f"unknown QP backend {backend!r}; known backends: {', '.join(BACKENDS)}")
+    solver = get_backend(backend).solve
     tol = float(tol)
     if not (np.isfinite(tol) and tol >= 0.0):
         raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
-    x0_, A_, b_, w_ = _validate(x0, A, b, weights)
-    return solver(x0_, A_, b_, w_, tol)
+    x, feasible = solver(*_validate(x0, A, b, weights), tol)
+    return QPBatchResult(x=x, feasible=feasible)
 
 
 def _validate(
@@ -192,7 +242,7 @@ def _validate(
 
 def _solve_fast(
     x0: np.ndarray, A: np.ndarray, b: np.ndarray, w: np.ndarray, tol: float
-) -> QPBatchResult:
+) -> tuple[np.ndarray, np.ndarray]:
     B, n = x0.shape
     if n > 3:
         raise ValueError(f"the fast backend handles n <= 3, got n = {n}; use backend='cvxpy'")
@@ -202,138 +252,21 @@ def _solve_fast(
     feasible = np.empty(B, dtype=np.bool_)
     kernels.qp_batch(np.ascontiguousarray(x0), np.ascontiguousarray(A), np.ascontiguousarray(b),
                      np.ascontiguousarray(w), tol, x, feasible)
-    return QPBatchResult(x=x, feasible=feasible)
+    return x, feasible
 
 
-# (m, n) -> (problem, x, scale, target, A, b); built once, re-solved through Parameters.
-_CVXPY_PROBLEMS: dict[tuple[int, int], tuple[Any, ...]] = {}
+for _backend in (
+    QPBackend("fast", "the exact batched solver, compiled into the closed loop", _solve_fast,
+              in_loop=True),
+    QPBackend("cvxpy", "cvxpy with Clarabel, polished and certified (the reference)",
+              qp_cvxpy.solve),
+    QPBackend("osqp", "OSQP, polished and certified", qp_osqp.solve),
+):
+    register_backend(_backend)
 
-
-def _cvxpy_problem(m: int, n: int) -> tuple[Any, ...]:
-    import cvxpy as cp  # deferred: importing cvxpy costs ~2 s
-
-    key = (m, n)
-    if key not in _CVXPY_PROBLEMS:
-        x = cp.Variable(n)
-        scale = cp.Parameter(n, pos=True)
-        target = cp.Parameter(n)
-        # sqrt(w) * x0 is precomputed as one Parameter: a product of two
-        # Parameters would break DPP and force recompilation on every solve.
-        objective = cp.Minimize(cp.sum_squares(cp.multiply(scale, x) - target))
-        A = cp.Parameter((m, n)) if m else None
-        b = cp.Parameter(m) if m else None
-        constraints = [A @ x <= b] if m else []
-        _CVXPY_PROBLEMS[key] = (cp.Problem(objective, constraints), x, scale, target, A, b)
-    return _CVXPY_PROBLEMS[key]
-
-
-def _solve_cvxpy(
-    x0: np.ndarray, A: np.ndarray, b: np.ndarray, w: np.ndarray, tol: float
-) -> QPBatchResult:
-
-    B, n = x0.shape
-    m = A.shape[1]
-    prob, x, scale, target, A_par, b_par = _cvxpy_problem(m, n)
-    s = np.sqrt(w)
-    scale.value = s
-    tight = {
-        "tol_feas": max(tol, _CLARABEL_GAP),
-        "tol_gap_abs": _CLARABEL_GAP,
-        "tol_gap_rel": _CLARABEL_GAP,
-    }
-    out = np.full((B, n), np.nan)
-    feasible = np.zeros(B, dtype=bool)
-    with warnings.catch_warnings():
-        # "solution may be inaccurate": the answers are polished and certified below
-        warnings.simplefilter("ignore", UserWarning)
-        _solve_each(prob, x, target, A_par, b_par, x0, A, b, s, m, tight, tol, out, feasible)
-    return QPBatchResult(out, feasible)
-
-
-def _solve_each(prob, x, target, A_par, b_par, x0, A, b, s, m, tight, tol, out, feasible):
-    import cvxpy as cp
-
-    for i in range(len(x0)):
-        bi = b[i]
-        if np.any(bi == -np.inf):
-            continue
-        target.value = s * x0[i]
-        # Parameters must be finite; a zero row with b = 0 is the same as no row.
-        off = bi == np.inf
-        Ai, bi = np.where(off[:, None], 0.0, A[i]), np.where(off, 0.0, bi)
-        if m:
-            A_par.value, b_par.value = Ai, bi
-        settled = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
-        try:
-            prob.solve(solver=cp.CLARABEL, **tight)
-            stalled = prob.status not in settled
-        except cp.error.SolverError:
-            stalled = True
-        if stalled:
-            # Tight gaps can stall Clarabel on nearly degenerate data (an error, or
-            # its iteration limit, even on QPs whose x0 is feasible); its defaults
-            # still give a usable, if less accurate, answer.
-            try:
-                prob.solve(solver=cp.CLARABEL)
-            except cp.error.SolverError as exc:
-                raise RuntimeError(f"Clarabel failed on QP {i}") from exc
-        if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            out[i] = _polish(x.value, x0[i], Ai, bi, s, tol)
-            feasible[i] = True
-        elif prob.status not in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            # Clarabel also stalls when x0 itself is feasible but on a face (the optimum
-            # then has zero multipliers on active rows), with a stalled x far off; x0 is
-            # then the answer, certified by its own feasibility.
-            if not _target_feasible(x0[i], Ai, bi, s, tol):
-                raise RuntimeError(f"Clarabel returned status {prob.status!r} for QP {i}")
-            out[i] = x0[i]
-            feasible[i] = True
-
-
-def _target_feasible(x0: np.ndarray, A: np.ndarray, b: np.ndarray, s: np.ndarray,
-                     tol: float) -> bool:
-    """True when x0 satisfies every row, to tol on the scale `_polish` uses."""
-    y0, Ay = x0 * s, A / s
-    scale = 1.0 + np.abs(b).max(initial=0.0) + np.abs(y0).max() * np.abs(Ay).sum(1).max(initial=0)
-    return bool(np.all(Ay @ y0 - b <= max(tol, 1e-12) * scale))
-
-
-def _polish(
-    x: np.ndarray, x0: np.ndarray, A: np.ndarray, b: np.ndarray, s: np.ndarray, tol: float
-) -> np.ndarray:
-    """Clarabel's x refined onto its active face, kept only if KKT certifies it.
-
-    An interior-point solution converges like the square root of the gap where
-    complementarity is not strict (weakly active, duplicate or opposite rows),
-    leaving errors ~1e-6 even at 1e-12 gaps.  The optimum is the projection
-    of x0 onto the affine hull of its active rows, so projecting onto the rows
-    Clarabel finds (nearly) active recovers it to rounding -- provided the
-    result is primal feasible and has non-negative multipliers, which makes
-    it optimal whatever the identification got wrong.
-    """
-    from scipy.optimize import nnls  # scipy comes with cvxpy; keep start-up lean
-
-    y, y0, Ay = x * s, x0 * s, A / s
-    scale = 1.0 + np.abs(b).max(initial=0.0) + np.abs(y).max() * np.abs(Ay).sum(1).max(initial=0)
-    near = Ay @ y - b >= -_POLISH_ACTIVE * scale
-    if near.any():
-        As = Ay[near]
-        step = np.linalg.lstsq(As, As @ y0 - b[near], rcond=None)[0]
-        on_face = np.all(np.abs(As @ (y0 - step) - b[near]) <= 1e-9 * scale)
-        dual_ok = nnls(As.T, step)[1] <= 1e-9 * (1.0 + np.abs(step).max())
-    else:
-        step, on_face, dual_ok = np.zeros_like(y0), True, True
-    z = y0 - step
-    certified = (
-        on_face
-        and dual_ok
-        and np.all(Ay @ z - b <= max(tol, 1e-12) * scale)
-        and np.abs(z - y).max() <= 1e-4 * scale
-    )
-    return z / s if certified else x
-
-
-_SOLVERS: dict[str, Callable[..., QPBatchResult]] = {"fast": _solve_fast, "cvxpy": _solve_cvxpy}
+#: Names accepted by the ``backend`` argument of :func:`solve_qp_batch` at import time
+#: (:func:`backend_names` also lists backends registered later).
+BACKENDS: tuple[str, ...] = backend_names()
 
 
 def max_min_rate_batch(

@@ -10,22 +10,25 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from ltlplan.control import kernels as kn
-from ltlplan.control.controller import (
-    FALLBACK,
-    HOLD,
-    NOMINAL,
-    RELAXED,
-    ControlLaw,
-    answer_requests,
-    request_arrays,
-)
+from ltlplan.control.controller import ControlLaw, answer_qp_requests, barriers
+from ltlplan.control.modes import HOLD, MODE_NAMES, NOMINAL, RELAXED
+from ltlplan.control.qp import backend_names
+from ltlplan.control.records import PENDING
 from ltlplan.exceptions import InputError
 from ltlplan.geometry import deepest_point, labels_at
+from ltlplan.geometry.compiled import REGION_BAND
 from ltlplan.planning import FEASIBLE, INFEASIBLE, POSSIBLY_FEASIBLE, PlanResult, plan
 from ltlplan.sim.dynamics import NoiseStream
+from ltlplan.sim.records import Loop, Noise, RegionRequests, loop_records
+from ltlplan.sim.rollout import RolloutPool, fill_finished
 from ltlplan.sim.trace import goals_in_order, satisfies
 from ltlplan.workspace import Workspace, as_workspace
+
+__all__ = ["MODE_BY_CLASS", "MODE_NAMES", "FlightPlan", "Rollouts", "RunMetrics", "SimResult",
+           "check_start", "clearances", "flight_plan", "fly", "judge", "simulate"]
+
+#: Steps per block of the loop when the noise stream does not set it.
+BLOCK = 512
 
 MODE_BY_CLASS = {FEASIBLE: NOMINAL, POSSIBLY_FEASIBLE: RELAXED, INFEASIBLE: HOLD}
 
@@ -102,7 +105,7 @@ class Rollouts:
     v: np.ndarray
     omega: np.ndarray
     lam: np.ndarray
-    mode: np.ndarray  # (S, B) indices into MODES
+    mode: np.ndarray  # (S, B) mode codes: indices into MODE_NAMES
     alive: np.ndarray  # (S, B): the rollout was still running at that step
     target: np.ndarray  # (S, B): index of the target steered to
     steps: np.ndarray  # (B,) steps run
@@ -113,108 +116,77 @@ class Rollouts:
     fallback_steps: np.ndarray
 
 
-MODE_NAMES = (NOMINAL, RELAXED, HOLD, FALLBACK)
-
-
 def fly(ws: Workspace, law: ControlLaw, fp: FlightPlan, runs: int = 1, seed: int = 0,
-        noise_scale: float = 1.0, progress=None) -> Rollouts:
+        noise_scale: float = 1.0, progress=None, region_band: float = REGION_BAND,
+        pool: RolloutPool | None = None) -> Rollouts:
     """Return ``runs`` rollouts of the closed loop along ``fp``, stepped in lockstep.
 
     Each rollout ends ``hold_time`` after its look-ahead point reaches the last target, or
     at ``t_max``. ``progress`` (if given) is called with the number of steps done.
+    ``region_band`` is the relative width of the band around a polygon's boundary where
+    containment is left to shapely.
 
-    The steps run in compiled code (:func:`ltlplan.control.kernels.fly_rollout`), rollout by
-    rollout within blocks of the noise stream's block length, on several threads
-    (:func:`ltlplan.control.kernels.run_rollouts`); the rollouts are independent, so the
+    The steps run in compiled code (:func:`ltlplan.sim.rollout.fly_rollout`), rollout by
+    rollout within blocks of the noise stream's block length, on the threads of ``pool``
+    (by default one of its own, closed on return); the rollouts are independent, so the
     outcome is that of lockstep stepping whatever the threads. Questions the compiled step
-    leaves open -- QPs for the cvxpy backend, region tests on a polygon's boundary -- are
-    answered here and the step is redone.
+    leaves open -- QPs for a backend outside the loop, region tests on a polygon's boundary
+    -- are answered here and the step is redone.
     """
-    p, veh = ws.controller, ws.vehicle
-    dt = p.dt
-    max_steps = math.ceil(p.t_max / dt - 1e-9)
-    window = max(1, round(p.stall_window / dt))
-    hold_steps = round(p.hold_time / dt)
+    if pool is None:
+        with RolloutPool() as own:
+            return fly(ws, law, fp, runs, seed, noise_scale, progress, region_band, own)
     sigma = np.asarray(ws.noise.sigma, dtype=float) * noise_scale
-    noisy = bool(np.any(sigma > 0))
-    stream = NoiseStream(seed, runs) if noisy else None
-    block = stream.block if stream is not None else 512
-    n_targets = len(fp.targets)
-
-    # parameters: the law's, then the bookkeeping's
-    fpar, ipar = law.parameters()
-    start = np.asarray(ws.start, dtype=float)
-    fpar[kn.P_DT], fpar[kn.P_TOL] = dt, p.waypoint_tolerance
-    fpar[kn.P_STALL], fpar[kn.P_DELTA] = p.stall_distance, p.delta
-    fpar[kn.P_SQDT] = np.sqrt(dt)
-    fpar[kn.P_SIG0:kn.P_SIG2 + 1] = sigma
-    fpar[kn.P_BAND] = kn.REGION_BAND
-    fpar[kn.P_FLOOK] = veh.lookahead
-    fpar[kn.P_HOLDX] = start[0] + veh.lookahead * np.cos(start[2])
-    fpar[kn.P_HOLDY] = start[1] + veh.lookahead * np.sin(start[2])
-    ipar[kn.I_WINDOW], ipar[kn.I_HOLDSTEPS], ipar[kn.I_NTARGETS] = window, hold_steps, n_targets
-    ipar[kn.I_LAP] = -1 if fp.last_lap_start is None else fp.last_lap_start
-    ipar[kn.I_NENTER] = len(fp.enter)
-    ipar[kn.I_NOISY] = noisy
-
-    # the flight plan: targets, and per target the regions the body must be in to pass it
-    index = {r.name: i for i, r in enumerate(ws.regions)}
-    need = [sorted({index[name] for name in names}) for names in fp.enter]
-    eptr = np.cumsum([0] + [len(n) for n in need]).astype(np.int64)
-    ereg = np.array([r for n in need for r in n], dtype=np.int64)
-    regions = kn.region_arrays(ws.regions)
-    plan_arrays = (np.ascontiguousarray(fp.targets, dtype=float).reshape(-1, 2), eptr, ereg,
-                   *regions)
-
-    int_zeros = [np.zeros(runs, dtype=np.int64) for _ in range(6)]
-    target_idx, since_switch, perturb_left, stalls, relaxed_steps, fallback_steps = int_zeros
-    x = np.tile(start, (runs, 1))
-    reached_at = np.full(runs, -1, dtype=np.int64)
-    lap_step = np.full(runs, -1, dtype=np.int64)
-    steps = np.zeros(runs, dtype=np.int64)
-    done = np.zeros(runs, dtype=bool)
-    # distances to the current target over the last stall window, as a ring buffer
-    history = np.full((runs, window + 1), np.nan)
-    state = (x, target_idx, reached_at, lap_step, since_switch, perturb_left, np.zeros((runs, 2)),
-             stalls, relaxed_steps, fallback_steps, steps, done, history)
-    # recorded rollout-major, handed out as (steps, runs, ...) views
-    rec = (np.empty((runs, max_steps, 3)), np.empty((runs, max_steps)),
-           np.empty((runs, max_steps)), np.empty((runs, max_steps)),
-           np.empty((runs, max_steps), dtype=np.int8), np.empty((runs, max_steps), dtype=bool),
-           np.empty((runs, max_steps), dtype=np.int32))
-    qp_io = request_arrays(runs, law.max_rows)
-    region_io = (np.full((runs, len(ws.regions)), -1, dtype=np.int8),
-                 np.zeros(runs, dtype=np.int64), np.zeros((runs, 2)))
-    noise, noise_row = np.zeros((1, 1, 3)), np.zeros(runs, dtype=np.int64)
-
+    loop = loop_records(ws, law, fp, runs, sigma, region_band)
+    stream = NoiseStream(seed, runs) if loop.params.noisy else None
+    max_steps = loop.rec.x.shape[1]
+    # noise-free and unobserved, the flight needs no blocks: one call flies it all
+    block = stream.block if stream is not None else BLOCK if progress is not None else max_steps
+    st = loop.state
     base = 0
     while base < max_steps:
-        ids = np.flatnonzero(~done)
+        ids = np.flatnonzero(~st.done)
         if not ids.size:
             break
         end = min(base + block, max_steps)
         if stream is not None:
-            noise = stream.draw_block(ids)
-            noise_row[ids] = np.arange(len(ids))
+            row = loop.noise.row
+            row[ids] = np.arange(len(ids))
+            loop = loop._replace(noise=Noise(stream.draw_block(ids), row))
         while ids.size:
-            io = (noise, noise_row, qp_io[0], qp_io[1], region_io[0], *qp_io[2:], *region_io[1:])
-            status = kn.run_rollouts(ids, end, base, fpar, ipar, law.geometry, plan_arrays, state,
-                                     rec, io)
-            ids = ids[status == kn.PENDING]
+            ids = ids[pool.run(ids, end, base, loop) == PENDING]
             if ids.size:
-                answer_requests(law, ids, qp_io, ws.regions, region_io)
+                answer_qp_requests(law, ids, loop.qp)
+                answer_region_requests(ws.regions, ids, loop.region_req)
         base = end
         if progress is not None:
-            progress(int(steps.max()))
-    used = int(steps.max()) if runs else 0
-    kn.fill_finished(steps, used, ipar[kn.I_MODE], x, target_idx, rec)
-    r_x, r_v, r_w, r_lam, r_mode, r_alive, r_target = (a[:, :used].swapaxes(0, 1) for a in rec)
-    time_to_goal = np.where(reached_at >= 0, reached_at * dt, np.nan)
+            progress(int(st.steps.max()))
+    return _rollouts(loop, ws.controller.dt)
+
+
+def answer_region_requests(regions, ids: np.ndarray, req: RegionRequests) -> None:
+    """Answer the region questions of the rollouts ``ids`` (by ``regions[r].contains``) into
+    their tapes, and clear them."""
+    for k in ids[req.region[ids] >= 0]:
+        r = int(req.region[k])
+        req.answers[k, r] = bool(regions[r].contains(req.point[k:k + 1])[0])
+        req.region[k] = -1
+
+
+def _rollouts(loop: Loop, dt: float) -> Rollouts:
+    """The :class:`Rollouts` view of a finished loop's recording."""
+    st = loop.state
+    used = int(st.steps.max()) if len(st.steps) else 0
+    fill_finished(st.steps, used, loop.law.mode, st.x, st.target, loop.rec)
+    rec = loop.rec
+    r_x, r_v, r_w, r_lam, r_mode, r_alive, r_target = (
+        a[:, :used].swapaxes(0, 1) for a in (rec.x, rec.v, rec.omega, rec.lam, rec.mode,
+                                             rec.alive, rec.target))
     return Rollouts(
         t=np.arange(used) * dt, states=r_x, v=r_v, omega=r_w,
-        lam=r_lam, mode=r_mode, alive=r_alive, target=r_target, steps=steps,
-        time_to_goal=time_to_goal, lap_step=lap_step, stalls=stalls,
-        relaxed_steps=relaxed_steps, fallback_steps=fallback_steps,
+        lam=r_lam, mode=r_mode, alive=r_alive, target=r_target, steps=st.steps,
+        time_to_goal=np.where(st.reached >= 0, st.reached * dt, np.nan), lap_step=st.lap,
+        stalls=st.stalls, relaxed_steps=st.relaxed, fallback_steps=st.fallbacks,
     )
 
 
@@ -233,6 +205,12 @@ class RunMetrics:
     stalls: int
     relaxed_steps: int
     fallback_steps: int
+
+    @property
+    def success(self) -> bool:
+        """The one rule of a successful flight: goals reached, formula satisfied, no safety
+        radius entered."""
+        return self.reached and self.spec_satisfied and self.min_clearance >= 0
 
 
 def clearances(ws: Workspace, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -294,9 +272,8 @@ class SimResult:
 
     @property
     def success(self) -> bool:
-        """One run: reached, formula satisfied, no safety radius entered."""
-        m = self.metrics[0]
-        return m.reached and m.spec_satisfied and m.min_clearance >= 0
+        """The first (or only) run's :attr:`RunMetrics.success`."""
+        return self.metrics[0].success
 
     def summary(self) -> dict:
         """The ``simulate --json`` object."""
@@ -314,7 +291,7 @@ class SimResult:
         return {
             **base,
             "runs": len(ms),
-            "success_rate": float(np.mean([m.reached and m.spec_satisfied for m in ms])),
+            "success_rate": float(np.mean([m.success for m in ms])),
             "collision_rate": float(np.mean([m.min_physical_clearance < 0 for m in ms])),
             "safety_violation_rate": float(np.mean(clear < 0)),
             "min_clearance": {"min": float(clear.min()),
@@ -330,8 +307,6 @@ class SimResult:
 
 def check_start(ws: Workspace, mode: str) -> None:
     """Raise InputError when the look-ahead point starts inside a barrier in force."""
-    from ltlplan.control.controller import barriers
-
     x, y, theta = ws.start
     l = ws.vehicle.lookahead
     q = np.array([[x + l * math.cos(theta), y + l * math.sin(theta)]])
@@ -374,8 +349,8 @@ def simulate(
         raise InputError(f"--laps: must be at least 1, got {laps}")
     if noise_scale < 0:
         raise InputError(f"--noise-scale: must be >= 0, got {noise_scale}")
-    if qp not in ("fast", "cvxpy"):
-        raise InputError(f"--qp: unknown backend {qp!r}; known: fast, cvxpy")
+    if qp not in backend_names():
+        raise InputError(f"--qp: unknown backend {qp!r}; known: {', '.join(backend_names())}")
     result = plan(ws, formula, spec_file, alpha=alpha)
     spec = result.spec
     mode = MODE_BY_CLASS[result.classification]
