@@ -8,9 +8,10 @@ side imports its own ``ltlplan`` and runs its own bench scripts (``<tree>/bench/
 
 * ``plan <formula> N=<n>``: in-process wall time of ``plan()`` on the shared instance
   ``bench/instances/grid_<n>.yaml`` (``bench_plan.py --child-ltlplan``, one core), for the
-  formulas of ``bench_plan.FORMULAS`` at N = 320 and 1000;
+  formulas of ``bench_plan.FORMULAS`` at N = 320 and 1000; and the CPU time (user + system) of
+  that whole process, imports included, less disturbed by other work on a shared machine;
 * ``ltlplan check paper_fig1``: whole-process wall time of ``ltlplan check
-  workspaces/paper_fig1.yaml`` (interpreter start and imports included);
+  workspaces/paper_fig1.yaml`` (interpreter start and imports included), and its CPU time;
 * ``sim lockstep`` and ``sim fast single``: the figures ``bench_sim.py`` prints, the
   rollout-steps/s of 1000 lockstep rollouts and the steps/s of one ``--qp fast`` rollout.
 
@@ -35,6 +36,7 @@ import hashlib
 import json
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -67,12 +69,12 @@ class Metric:
 
 @dataclass(frozen=True)
 class Job:
-    """One command run on a tree; ``parse(stdout, wall_s)`` returns metric -> value."""
+    """One command run on a tree; ``parse(stdout, wall_s, cpu_s)`` returns metric -> value."""
 
     group: str
     metrics: tuple[Metric, ...]
     argv: Callable[[Path], list[str]]
-    parse: Callable[[str, float], dict]
+    parse: Callable[[str, float, float], dict]
     one_core: bool = False
     timeout: float = 900.0
 
@@ -86,27 +88,30 @@ class Side:
 
 
 def _plan_job(name: str, formula: str, n: int, instance: Path) -> Job:
-    def parse(stdout: str, wall: float) -> dict:
+    def parse(stdout: str, wall: float, cpu: float) -> dict:
         lines = [ln for ln in stdout.splitlines() if ln.startswith("{")]
         out = json.loads(lines[-1])
         if out.get("status") != "ok":
             raise ValueError(out.get("status"))
-        return {metric.name: out["time_s"]}
+        return {metric.name: out["time_s"], cpu_metric.name: cpu}
 
     metric = Metric(f"plan {name} N={n}", "s", False)
-    return Job("plan", (metric,), lambda tree: [
+    cpu_metric = Metric(f"plan {name} N={n} (process CPU)", "s", False)
+    return Job("plan", (metric, cpu_metric), lambda tree: [
         sys.executable, str(tree / "bench" / "bench_plan.py"), "--child-ltlplan", str(instance),
         formula], parse, one_core=True)
 
 
 def _check_job() -> Job:
-    metric = Metric("ltlplan check paper_fig1", "s", False)
-    return Job("check", (metric,), lambda tree: [sys.executable, "-c", CLI, "check", WORKSPACE],
-               lambda stdout, wall: {metric.name: wall}, timeout=300.0)
+    wall = Metric("ltlplan check paper_fig1", "s", False)
+    # CPU time (user + system) too: less disturbed than wall time by other work on the machine
+    cpu = Metric("ltlplan check paper_fig1 (CPU)", "s", False)
+    return Job("check", (wall, cpu), lambda tree: [sys.executable, "-c", CLI, "check", WORKSPACE],
+               lambda stdout, w, c: {wall.name: w, cpu.name: c}, timeout=300.0)
 
 
 def _sim_job() -> Job:
-    def parse(stdout: str, wall: float) -> dict:
+    def parse(stdout: str, wall: float, cpu: float) -> dict:
         out = {}
         for name, pattern in SIM_FIGURES.items():
             m = pattern.search(stdout)
@@ -162,7 +167,7 @@ def run_once(job: Job, side: Side) -> None:
     """Run ``job`` on ``side``'s tree once and append its figures (or the error) to ``side``."""
     side.digests.add(tree_digest(side.tree))
     argv = job.argv(side.tree)
-    t0 = time.perf_counter()
+    t0, usage0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     try:
         proc = subprocess.run(argv, cwd=side.tree, env=_env(side.tree, job.one_core),
                               capture_output=True, text=True, timeout=job.timeout, check=False)
@@ -170,11 +175,13 @@ def run_once(job: Job, side: Side) -> None:
         side.errors.append(f"{job.group}: timeout after {job.timeout:g} s")
         return
     wall = time.perf_counter() - t0
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (usage.ru_utime + usage.ru_stime) - (usage0.ru_utime + usage0.ru_stime)
     if proc.returncode != 0:
         side.errors.append(f"{job.group}: rc {proc.returncode}: {_tail(proc.stderr)}")
         return
     try:
-        figures = job.parse(proc.stdout, wall)
+        figures = job.parse(proc.stdout, wall, cpu)
     except (ValueError, KeyError, IndexError) as exc:
         side.errors.append(f"{job.group}: {exc}: {_tail(proc.stderr or proc.stdout)}")
         return
