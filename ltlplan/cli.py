@@ -411,21 +411,26 @@ def _simulate_rows(summary: dict, files: dict, runs: int, classification: str):
 def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp, laps,
              no_plots, as_json):
     """Fly the plan in closed loop. Exit 0 success, 5 failed flight, 1/3 as check."""
-    from ltlplan.export.files import check_output_folder
+    from ltlplan.export.simulation import check_outputs, output_names
+    from ltlplan.workspace import load_workspace
+
+    ws = load_workspace(workspace)
+    figure_names = [] if no_plots else ["trajectory.png"] + (["timeseries.png"] if runs == 1
+                                                             else [])
+    check_outputs(out_dir, output_names(runs, figure_names,
+                                        ws.origin is not None and ws.altitude is not None))
     from ltlplan.export.simulation import write_outputs
     from ltlplan.plots import save_timeseries, save_trajectories
     from ltlplan.sim.simulate import simulate as run_simulate
 
-    check_output_folder(out_dir)
     with _rollout_progress(runs) as progress:
-        result = run_simulate(workspace, formula=formula, spec_file=spec_file, runs=runs,
+        result = run_simulate(ws, formula=formula, spec_file=spec_file, runs=runs,
                               seed=seed, noise_scale=noise_scale, qp=qp, laps=laps,
                               progress=progress)
     _warn(result.warnings)
-    figures = [] if no_plots else [("trajectory.png", lambda p: save_trajectories(result, p))]
-    if figures and runs == 1:
-        figures.append(("timeseries.png", lambda p: save_timeseries(result, p)))
-    files = write_outputs(result, out_dir, figures)
+    draw = {"trajectory.png": lambda p: save_trajectories(result, p),
+            "timeseries.png": lambda p: save_timeseries(result, p)}
+    files = write_outputs(result, out_dir, [(name, draw[name]) for name in figure_names])
     summary = {**result.summary(), **files}
     if as_json:
         _print_json(summary)

@@ -9,7 +9,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ltlplan.exceptions import InputError
-from ltlplan.export.files import Staging
+from ltlplan.export.files import Staging, check_output_folder
 from ltlplan.export.mission import MissionSpec, trajectory_geojson_text
 from ltlplan.geometry import labels_at
 from ltlplan.sim.dynamics import wrap_angle
@@ -55,6 +55,22 @@ def runs_csv(result: SimResult) -> str:
                       m.min_physical_clearance, "" if m.time_to_goal is None else m.time_to_goal,
                       m.steps, m.stalls, m.relaxed_steps, m.fallback_steps])
     return buf.getvalue()
+
+
+def output_names(runs: int, figures: Sequence[str], geographic: bool) -> list[str]:
+    """Return the names of the files a simulation writes into its folder."""
+    names = ["trajectory.csv" if runs == 1 else "runs.csv"]
+    return names + (["trajectory.geojson"] if geographic else []) + list(figures)
+
+
+def check_outputs(out_dir: str | Path, names: Sequence[str]) -> Path:
+    """Check, before flying, that ``out_dir`` is or can be made a writable folder and that
+    none of ``names`` in it is taken by a folder; return the folder."""
+    out = check_output_folder(out_dir)
+    for name in names:
+        if (out / name).is_dir():
+            raise InputError(f"{out / name}: is a folder; remove it or write elsewhere")
+    return out
 
 
 def write_outputs(result: SimResult, out_dir: str | Path,
