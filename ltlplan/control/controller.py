@@ -129,10 +129,16 @@ class ControlLaw:
         return BOX_ROWS + len(self.obstacles) + int(self.geometry.soft.sum()) + 1
 
     def kernel_params(self) -> LawParams:
-        """Return the law's numbers as the compiled law takes them.
+        """Return the law's numbers as the compiled law takes them (built once per law).
 
         Raises ValueError for an unknown backend or mode.
         """
+        if "_kernel_params" not in self.__dict__:
+            # a frozen dataclass: cache through __dict__, as cached_property does
+            self.__dict__["_kernel_params"] = self._build_kernel_params()
+        return self.__dict__["_kernel_params"]
+
+    def _build_kernel_params(self) -> LawParams:
         backend = get_backend(self.backend)
         if self.mode not in LAW_MODES:
             raise ValueError(f"unknown law mode {self.mode!r}; known: {', '.join(LAW_MODES)}")
