@@ -92,11 +92,11 @@ def region_arrays(regions) -> RegionArrays:
         kind, row, shape_edges = region.shape.kernel_data()
         kinds.append(kind)
         rows.append(row)
-        edges.append(np.asarray(shape_edges, dtype=float).reshape(-1, 4))
-        ptr.append(ptr[-1] + len(edges[-1]))
+        edges.extend(np.asarray(shape_edges, dtype=float).reshape(-1, 4).tolist())
+        ptr.append(len(edges))
     return RegionArrays(np.array(kinds, dtype=np.int64), np.array(rows, dtype=float).reshape(-1, 4),
                         np.array(ptr, dtype=np.int64),
-                        np.ascontiguousarray(np.vstack(edges)) if edges else np.zeros((0, 4)))
+                        np.array(edges, dtype=float).reshape(-1, 4))
 
 
 # ================================================================ compiled formulas

@@ -128,7 +128,7 @@ def loop_params(ws, law, fp, sigma: np.ndarray, band: float) -> LoopParams:
     start = np.asarray(ws.start, dtype=float)
     return LoopParams(
         dt=float(p.dt), sqdt=float(np.sqrt(p.dt)), sigma0=float(sigma[0]),
-        sigma1=float(sigma[1]), sigma2=float(sigma[2]), noisy=bool(np.any(sigma > 0)),
+        sigma1=float(sigma[1]), sigma2=float(sigma[2]), noisy=bool((sigma > 0).any()),
         tol=float(p.waypoint_tolerance), stall=float(p.stall_distance), delta=float(p.delta),
         window=int(max(1, round(p.stall_window / p.dt))), hold_steps=round(p.hold_time / p.dt),
         hold_x=float(start[0] + look * np.cos(start[2])),
