@@ -22,6 +22,26 @@ from ltlplan.geometry import OBS, Corridor, Disc, Obstacle, Polygon, Rect, Regio
 NAME_RE = re.compile(r"[a-z_][a-z0-9_]*\Z")
 
 
+#: Magnitudes beyond this are no site's metres or seconds; refusing them keeps every
+#: product and quotient of the reader finite.
+MAX_MAGNITUDE = 1e12
+
+
+def _is_finite_number(value: Any) -> bool:
+    """True for an int or float (not a bool) that is finite and of a sane magnitude."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value) and abs(value) <= MAX_MAGNITUDE
+    except OverflowError:  # an int beyond float range
+        return False
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 @dataclass(frozen=True)
 class Domain:
     """The values a parameter may take: a number above ``gt`` (or at least ``ge``), at most
@@ -49,10 +69,9 @@ class Domain:
     def admits(self, value: Any) -> bool:
         if self.choices:
             return value in self.choices
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if not _is_finite_number(value):
             return False
-        return (math.isfinite(value)
-                and (not self.integer or float(value).is_integer())
+        return ( (not self.integer or float(value).is_integer())
                 and (self.gt is None or value > self.gt)
                 and (self.ge is None or value >= self.ge)
                 and (self.le is None or value <= self.le))
@@ -110,7 +129,7 @@ def _finite(value, key: str) -> float:
         raise InputError(f"origin: {key} must be a number, got {value!r}")
     try:
         number = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"origin: {key} must be a number, got {value!r}") from None
     if not math.isfinite(number):
         raise InputError(f"origin: {key} must be a finite number, got {value!r}")
@@ -156,7 +175,7 @@ class Origin:
         """
         if not isinstance(data, dict):
             raise InputError(f"{source}: must be a mapping {{lat, lon, alt}}, got {data!r}")
-        unknown = sorted(set(data) - {"lat", "lon", "alt"})
+        unknown = sorted(map(str, set(data) - {"lat", "lon", "alt"}))
         if unknown:
             raise InputError(f"{source}: unknown key(s) {', '.join(map(str, unknown))}; "
                              "expected lat, lon, alt")
@@ -224,10 +243,8 @@ class _Reader:
         return value
 
     def number(self, value: Any, where: str, minimum=None, strict=False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
-            value
-        ):
-            raise self.fail(where, f"expected a number, got {value!r}")
+        if not _is_finite_number(value):
+            raise self.fail(where, f"expected a number, got {_short(value)}")
         if minimum is not None and (value <= minimum if strict else value < minimum):
             raise self.fail(where, f"must be {'>' if strict else '>='} {minimum}, got {value}")
         return float(value)
@@ -288,7 +305,7 @@ class _Reader:
 
     def param(self, value: Any, where: str, domain: Domain) -> Any:
         if not domain.admits(value):
-            raise self.fail(where, f"must be {domain.describe()}, got {value!r}")
+            raise self.fail(where, f"must be {domain.describe()}, got {_short(value)}")
         return value if domain.choices else float(value)
 
 
@@ -401,7 +418,7 @@ def _inspection_regions(r: _Reader, items: list, obstacles) -> tuple[Region, ...
         where = f"inspections[{k}]"
         d = r.mapping(item, where, keys, required=["name", "line", "standoff", "width"])
         name = r.name(d["name"], f"{where}.name")
-        if d["line"] not in lines:
+        if not isinstance(d["line"], str) or d["line"] not in lines:
             known = ", ".join(lines) or "none defined"
             raise r.fail(f"{where}.line", f"no line named {d['line']!r} (lines: {known})")
         line = lines[d["line"]]
@@ -493,7 +510,7 @@ def _validate(r: _Reader, ws: Workspace) -> None:
     xmin, xmax, ymin, ymax = ws.bounds
     for axis, extent in (("x", xmax - xmin), ("y", ymax - ymin)):
         cells = extent / ws.resolution
-        if abs(cells - round(cells)) > 1e-9:
+        if not math.isfinite(cells) or abs(cells - round(cells)) > 1e-9:
             raise r.fail(
                 f"bounds.{axis}",
                 f"extent {extent:g} is not a whole number of cells of {ws.resolution:g} "
@@ -576,6 +593,12 @@ def _unique_mapping(loader, node, deep=False):
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=True)
         line = key_node.start_mark.line + 1
+        try:
+            hash(key)
+        except TypeError:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"a key must be a name, not {type(key).__name__}",
+                key_node.start_mark) from None
         if key in seen:
             raise yaml.constructor.ConstructorError(
                 None, None, f"duplicate key {key!r} (lines {seen[key]} and {line})",
