@@ -64,7 +64,7 @@ def _deadline_check(deadline: float) -> None:
 def cell_labels(ws) -> list[frozenset[str]]:
     """Return the APs true at each cell centre, cell index ``j * nx + i``."""
     nx_, ny_ = ws.shape
-    xmin, _, ymin, _ = ws.bounds
+    xmin, ymin, _, _ = ws.bounds
     res = ws.resolution
     obstacles = [(o.name, o.center[0], o.center[1], o.safety_radius) for o in ws.obstacles]
     regions = []
@@ -148,7 +148,7 @@ def build_product(ws, formula: str, deadline: float = math.inf):
                             g.add_edge((c, q), (c2, q2), weight=w)
 
     x, y, _ = ws.start
-    xmin, _, ymin, _ = ws.bounds
+    xmin, ymin, _, _ = ws.bounds
     si = min(max(math.floor((x - xmin) / res), 0), nx_ - 1)
     sj = min(max(math.floor((y - ymin) / res), 0), ny_ - 1)
     init = (sj * nx_ + si, aut.get_init_state_number())

@@ -27,7 +27,7 @@ def _is_part(name: str, names: set[str]) -> bool:
 
 def draw_site(ax, ws: Workspace) -> None:
     """Draw bounds, obstacles (filled, safety margins dashed) and regions on ``ax``."""
-    xmin, xmax, ymin, ymax = ws.bounds
+    xmin, ymin, xmax, ymax = ws.bounds
     for ob in ws.obstacles:
         ob.draw(ax)
     names = {region.name for region in ws.regions}
@@ -44,7 +44,7 @@ def draw_site(ax, ws: Workspace) -> None:
 
 
 def _site_figure(ws: Workspace):
-    xmin, xmax, ymin, ymax = ws.bounds
+    xmin, ymin, xmax, ymax = ws.bounds
     fig = Figure(figsize=(7, 7 * (ymax - ymin) / (xmax - xmin) + 0.5))
     ax = fig.subplots()
     draw_site(ax, ws)

@@ -190,7 +190,7 @@ class Origin:
 class Workspace:
     """A site: bounds, grid, start pose, obstacles, regions and an optional default spec."""
 
-    bounds: tuple[float, float, float, float]  # xmin, xmax, ymin, ymax
+    bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax, as every shape's
     resolution: float
     connectivity: int
     start: tuple[float, float, float]  # x, y, theta
@@ -215,7 +215,7 @@ class Workspace:
     @property
     def shape(self) -> tuple[int, int]:
         """The grid's cell counts (nx, ny)."""
-        xmin, xmax, ymin, ymax = self.bounds
+        xmin, ymin, xmax, ymax = self.bounds
         return (round((xmax - xmin) / self.resolution), round((ymax - ymin) / self.resolution))
 
 
@@ -311,7 +311,8 @@ class _Reader:
 
 def _read_bounds(r: _Reader, value, out: dict) -> None:
     b = r.mapping(value, "bounds", ["x", "y"], required=["x", "y"])
-    out["bounds"] = (*r.interval(b["x"], "bounds.x"), *r.interval(b["y"], "bounds.y"))
+    (xmin, xmax), (ymin, ymax) = r.interval(b["x"], "bounds.x"), r.interval(b["y"], "bounds.y")
+    out["bounds"] = (xmin, ymin, xmax, ymax)
 
 
 def _read_grid(r: _Reader, value, out: dict) -> None:
@@ -507,7 +508,7 @@ _REQUIRED = ["bounds", "grid", "start"]
 
 
 def _validate(r: _Reader, ws: Workspace) -> None:
-    xmin, xmax, ymin, ymax = ws.bounds
+    xmin, ymin, xmax, ymax = ws.bounds
     for axis, extent in (("x", xmax - xmin), ("y", ymax - ymin)):
         cells = extent / ws.resolution
         if not math.isfinite(cells) or abs(cells - round(cells)) > 1e-9:

@@ -55,7 +55,7 @@ def test_every_shape_of_the_shipped_sites_is_drawn():
         ax = fig.subplots()
         draw_site(ax, ws)
         fig.canvas.draw()
-        xmin, xmax, ymin, ymax = ws.bounds
+        xmin, ymin, xmax, ymax = ws.bounds
         assert ax.get_xlim() == (xmin, xmax) and ax.get_ylim() == (ymin, ymax)
         for region in ws.regions:
             assert _covered(ax, region.interior_point()), (path.name, region.name)

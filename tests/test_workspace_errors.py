@@ -33,7 +33,7 @@ def _obstacle(**changes):
 
 def test_base_is_valid():
     ws = workspace_from_dict(ws_dict(), FILE)
-    assert ws.bounds == (0, 6, 0, 4) and ws.resolution == 0.5 and ws.connectivity == 8
+    assert ws.bounds == (0, 0, 6, 4) and ws.resolution == 0.5 and ws.connectivity == 8
     assert ws.obstacles[0].name == "tower" and ws.obstacles[0].safety_radius == 0.75
     assert [r.name for r in ws.regions] == ["goal", "base"]
 

@@ -63,7 +63,7 @@ def finest_fitting_resolution(ws: Workspace, num_q: int, budget: int) -> float |
     >>> finest_fitting_resolution(ws, 2, 10**8)
     0.02
     """
-    xmin, xmax, ymin, ymax = ws.bounds
+    xmin, ymin, xmax, ymax = ws.bounds
     ex, ey = xmax - xmin, ymax - ymin
 
     def fits(res: float) -> bool:

@@ -55,7 +55,7 @@ class GridTS:
 def cell_of(ws: Workspace, x: float, y: float) -> int:
     """Return the index of the cell containing (x, y), clamped into the grid."""
     nx, ny = ws.shape
-    xmin, _, ymin, _ = ws.bounds
+    xmin, ymin, _, _ = ws.bounds
     i = min(max(math.floor((x - xmin) / ws.resolution), 0), nx - 1)
     j = min(max(math.floor((y - ymin) / ws.resolution), 0), ny - 1)
     return j * nx + i
@@ -99,7 +99,7 @@ def build_grid(ws: Workspace, relaxed: bool = False) -> GridTS:
     (3, ['goal'])
     """
     nx, ny = ws.shape
-    xmin, _, ymin, _ = ws.bounds
+    xmin, ymin, _, _ = ws.bounds
     res = ws.resolution
     proto = GridTS(nx, ny, xmin, ymin, res, np.zeros(0), (), (), 0, relaxed)
     centers = proto.centers()
