@@ -50,9 +50,9 @@ def _plan_formats():
 
 
 def _qp_backends():
-    from ltlplan.control import qp
+    from ltlplan.control.qp import backend_names
 
-    return qp.backend_names() if hasattr(qp, "backend_names") else qp.BACKENDS
+    return backend_names()
 
 
 class _Size(click.ParamType):
@@ -401,15 +401,17 @@ def _simulate_rows(summary: dict, files: dict, runs: int, classification: str):
 @click.option("--noise-scale", type=click.FloatRange(min=0), default=1.0, show_default=True,
               help="Multiplies the workspace's noise; 0 gives the deterministic run.")
 @click.option("--qp", type=_RegistryChoice(_qp_backends), default="fast", show_default=True,
-              help="QP backend, by name (see the README's table).")
+              help="QP backend, by name: fast (compiled, exact), cvxpy (Clarabel), osqp; "
+                   "the registry in ltlplan.control.qp lists them.")
 @click.option("--laps", type=click.IntRange(min=1), default=1, show_default=True,
               help="Times a recurrent suffix is flown.")
 @click.option("--no-plots", is_flag=True, help="Skip the PNG figures.")
+@memory_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @_with(_global_flags)
 @_guarded
 def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp, laps,
-             no_plots, as_json):
+             no_plots, max_memory, as_json):
     """Fly the plan in closed loop. Exit 0 success, 5 failed flight, 1/3 as check."""
     from ltlplan.export.simulation import check_outputs, output_names
     from ltlplan.workspace import load_workspace
@@ -426,7 +428,7 @@ def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp
     with _rollout_progress(runs) as progress:
         result = run_simulate(ws, formula=formula, spec_file=spec_file, runs=runs,
                               seed=seed, noise_scale=noise_scale, qp=qp, laps=laps,
-                              progress=progress)
+                              progress=progress, max_memory=max_memory)
     _warn(result.warnings)
     draw = {"trajectory.png": lambda p: save_trajectories(result, p),
             "timeseries.png": lambda p: save_timeseries(result, p)}

@@ -8,12 +8,13 @@ import io
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from ltlplan.control.modes import MODE_NAMES
 from ltlplan.exceptions import InputError
 from ltlplan.export.files import Staging, check_output_folder
 from ltlplan.export.mission import MissionSpec, trajectory_geojson_text
 from ltlplan.geometry import labels_at
 from ltlplan.sim.dynamics import wrap_angle
-from ltlplan.sim.simulate import MODE_NAMES, SimResult, clearances
+from ltlplan.sim.simulate import SimResult, clearances
 
 TRAJECTORY_COLUMNS = ["t", "x", "y", "theta", "v", "omega", "lambda", "mode", "h_min",
                       "h_physical_min", "target", "labels"]

@@ -24,11 +24,27 @@ from ltlplan.sim.rollout import RolloutPool, fill_finished
 from ltlplan.sim.trace import goals_in_order, satisfies
 from ltlplan.workspace import Workspace, as_workspace
 
-__all__ = ["MODE_BY_CLASS", "MODE_NAMES", "FlightPlan", "Rollouts", "RunMetrics", "SimResult",
-           "check_start", "clearances", "flight_plan", "fly", "judge", "simulate"]
+__all__ = [
+    "MODE_BY_CLASS",
+    "MODE_NAMES",
+    "SIM_SCHEMA",
+    "FlightPlan",
+    "Rollouts",
+    "RunMetrics",
+    "SimResult",
+    "check_start",
+    "clearances",
+    "flight_plan",
+    "fly",
+    "judge",
+    "simulate",
+]
 
 #: Steps per block of the loop when the noise stream does not set it.
 BLOCK = 512
+
+#: The version of the ``simulate --json`` layout (see ``PLAN_SCHEMA`` in planning.result).
+SIM_SCHEMA = "ltlplan.simulate/1"
 
 MODE_BY_CLASS = {FEASIBLE: NOMINAL, POSSIBLY_FEASIBLE: RELAXED, INFEASIBLE: HOLD}
 
@@ -277,7 +293,7 @@ class SimResult:
 
     def summary(self) -> dict:
         """The ``simulate --json`` object."""
-        base = {"classification": self.classification, "seed": self.seed,
+        base = {"schema": SIM_SCHEMA, "classification": self.classification, "seed": self.seed,
                 "warnings": list(self.warnings), **self.files, "timings": self.timings}
         if len(self.metrics) == 1:
             m = self.metrics[0]
@@ -332,13 +348,15 @@ def simulate(
     laps: int = 1,
     alpha: float = 1.0,
     progress=None,
+    max_memory: int | None = None,
 ) -> SimResult:
     """Plan, then fly the plan in closed loop ``runs`` times; return a :class:`SimResult`.
 
-    Writes nothing: see :func:`ltlplan.sim.outputs.write_outputs` for the files.
+    Writes nothing: see :func:`ltlplan.export.simulation.write_outputs` for the files.
+    ``max_memory`` bounds planning's memory as in :func:`ltlplan.planning.plan`.
 
-    >>> r = simulate("workspaces/paper_fig1.yaml", noise_scale=0)  # doctest: +SKIP
-    >>> r.metrics[0].reached, r.metrics[0].min_clearance >= 0  # doctest: +SKIP
+    >>> r = simulate("workspaces/paper_fig1.yaml", noise_scale=0)
+    >>> r.metrics[0].reached, r.metrics[0].min_clearance >= 0
     (True, True)
     """
     t0 = time.perf_counter()
@@ -351,7 +369,7 @@ def simulate(
         raise InputError(f"--noise-scale: must be >= 0, got {noise_scale}")
     if qp not in backend_names():
         raise InputError(f"--qp: unknown backend {qp!r}; known: {', '.join(backend_names())}")
-    result = plan(ws, formula, spec_file, alpha=alpha)
+    result = plan(ws, formula, spec_file, alpha=alpha, max_memory=max_memory)
     spec = result.spec
     mode = MODE_BY_CLASS[result.classification]
     check_start(ws, mode)
