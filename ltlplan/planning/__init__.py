@@ -1,15 +1,7 @@
 """The library's planning entry points, :func:`check` and :func:`plan`, and their results."""
 
 from ltlplan.planning.plan import check, plan
-from ltlplan.planning.result import (
-    CLASSES,
-    FEASIBLE,
-    INFEASIBLE,
-    POSSIBLY_FEASIBLE,
-    CheckResult,
-    PlanResult,
-    RunPoint,
-)
+from ltlplan.planning.result import *
+from ltlplan.planning.result import __all__ as _results
 
-__all__ = ["CLASSES", "FEASIBLE", "INFEASIBLE", "POSSIBLY_FEASIBLE", "CheckResult", "PlanResult",
-           "RunPoint", "check", "plan"]
+__all__ = ["check", "plan", *_results]
