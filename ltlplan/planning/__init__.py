@@ -1,7 +1,17 @@
 """The library's planning entry points, :func:`check` and :func:`plan`, and their results."""
 
 from ltlplan.planning.plan import check, plan
-from ltlplan.planning.result import *
-from ltlplan.planning.result import __all__ as _results
+from ltlplan.planning.result import (
+    CHECK_SCHEMA,
+    CLASSES,
+    FEASIBLE,
+    INFEASIBLE,
+    PLAN_SCHEMA,
+    POSSIBLY_FEASIBLE,
+    CheckResult,
+    PlanResult,
+    RunPoint,
+)
 
-__all__ = ["check", "plan", *_results]
+__all__ = ["CHECK_SCHEMA", "CLASSES", "FEASIBLE", "INFEASIBLE", "PLAN_SCHEMA",
+           "POSSIBLY_FEASIBLE", "CheckResult", "PlanResult", "RunPoint", "check", "plan"]

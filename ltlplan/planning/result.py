@@ -11,9 +11,6 @@ from ltlplan.synth.lasso import Lasso
 from ltlplan.transys.product import Product
 from ltlplan.workspace import Workspace
 
-__all__ = ["CHECK_SCHEMA", "CLASSES", "FEASIBLE", "INFEASIBLE", "PLAN_SCHEMA", "POSSIBLY_FEASIBLE",
-           "CheckResult", "PlanResult", "RunPoint"]
-
 FEASIBLE = "feasible"
 POSSIBLY_FEASIBLE = "possibly_feasible"
 INFEASIBLE = "infeasible"
