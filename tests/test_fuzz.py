@@ -10,21 +10,15 @@ retyped, a value replaced) and the same files with their text mutated (truncated
 duplicated or dropped, bytes inserted, re-encoded). Each goes through ``workspace_from_dict``
 and, written to a file, through ``load_workspace``.
 
-Known bugs: each has a minimal reproduction in :data:`KNOWN_BUGS` and a strict xfail test
-below. While a reproduction still fails, the fuzz tests tolerate exactly that exception from
-exactly that function; once it is fixed the tolerance lapses by itself (and the xfail turns
-into a failure telling to drop the entry), so a fix that leaves a sibling path broken is
-found by the fuzz again.
+The bugs these tests found are kept, minimised, in :data:`FOUND` as regression tests.
 """
 
 from __future__ import annotations
 
 import copy
-import functools
 import math
 import os
 import tempfile
-import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -33,6 +27,7 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+from hypothesis.control import currently_in_test_context
 from shapely.errors import GEOSException
 
 from ltlplan import workspace as wsmod
@@ -43,7 +38,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "workspaces").glob("*.yaml"))
 TEXTS = {p.name: p.read_text(encoding="utf-8") for p in SHIPPED}
 DOCS = {name: yaml.safe_load(text) for name, text in TEXTS.items()}
-PACKAGE = str(Path(wsmod.__file__).resolve().parent)
 
 FUZZ = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                       HealthCheck.data_too_large])
@@ -72,115 +66,70 @@ def _load_text(text: str) -> Workspace:
 
 
 @dataclass(frozen=True)
-class Bug:
-    """A foreign exception the reader raises today: its class, the innermost ltlplan
-    function it escapes from, a minimal reproduction and why."""
+class Found:
+    """A foreign exception the fuzz found in the reader (fixed since): the exception it
+    was and a minimal reproduction."""
 
     exception: type[BaseException]
-    where: str
     reproduce: Callable[[], object]
-    reason: str
 
 
-KNOWN_BUGS = {
-    "unhashable_yaml_key": Bug(
-        TypeError, "_unique_mapping",
-        lambda: _load_text(TEXTS["paper_fig1.yaml"] + "? [a, b]\n: 1\n"),
-        "workspace._unique_mapping tests `key in seen` before PyYAML's own 'found unhashable "
-        "key' check: a list as a mapping key (`? [a, b]`) is a TypeError, exit 4"),
-    "huge_int_number": Bug(
-        OverflowError, "number",
-        lambda: workspace_from_dict(_fig1(grid={"resolution": 10**400})),
-        "workspace._Reader.number: math.isfinite(10**400) raises OverflowError (an integer "
-        "beyond float range, e.g. `resolution: 1000...0` with 400 digits)"),
-    "huge_int_param": Bug(
-        OverflowError, "admits",
-        lambda: workspace_from_dict(_fig1(controller={"dt": 10**400})),
-        "workspace.Domain.admits: math.isfinite(10**400) raises OverflowError "
-        "(`controller: {dt: 1000...0}`)"),
-    "huge_int_origin": Bug(
-        OverflowError, "_finite",
-        lambda: workspace_from_dict(_fig1(origin={"lat": 10**400, "lon": 0})),
-        "workspace._finite catches TypeError/ValueError of float(value) but not the "
-        "OverflowError of float(10**400) (`origin: {lat: 1000...0}`)"),
-    "origin_mixed_keys": Bug(
-        TypeError, "from_dict",
-        lambda: workspace_from_dict(_fig1(origin={"lat": 1, "lon": 1, True: 0, "x": 0})),
-        "workspace.Origin.from_dict sorts the unknown keys: keys of mixed types "
-        "(`origin: {lat: 1, lon: 1, true: 0, x: 0}`) raise TypeError '<' not supported"),
-    "cells_overflow": Bug(
-        OverflowError, "_validate",
-        lambda: workspace_from_dict(_fig1(bounds={"x": [-1e308, 1e308], "y": [0, 10]})),
-        "workspace._validate: (xmax - xmin) / resolution overflows to inf and round(inf) "
-        "raises (bounds.x [-1e308, 1e308], or grid.resolution 1e-320 on 10 m)"),
-    "unhashable_inspection_line": Bug(
-        TypeError, "_inspection_regions",
-        lambda: workspace_from_dict(_powerline_inspection(line=["line_a"])),
-        "workspace._inspection_regions: `d['line'] not in lines` with a list or mapping as "
-        "inspections[k].line is a TypeError"),
-    "corridor_overflow": Bug(
-        GEOSException, "corridor",
-        lambda: workspace_from_dict(_powerline_inspection(standoff=1e308)),
-        "inspections[0].standoff 1e308 (finite) makes geometry.corridor's offsets infinite; "
-        "shapely's buffer raises GEOSException"),
+FOUND = {
+    # `? [a, b]`: a list as a mapping key met `key in seen` in the duplicate-key loader
+    "unhashable_yaml_key": Found(
+        TypeError, lambda: _load_text(TEXTS["paper_fig1.yaml"] + "? [a, b]\n: 1\n")),
+    # integers beyond float range: math.isfinite(10**400) raises OverflowError
+    "huge_int_number": Found(
+        OverflowError, lambda: workspace_from_dict(_fig1(grid={"resolution": 10**400}))),
+    "huge_int_param": Found(
+        OverflowError, lambda: workspace_from_dict(_fig1(controller={"dt": 10**400}))),
+    "huge_int_origin": Found(
+        OverflowError, lambda: workspace_from_dict(_fig1(origin={"lat": 10**400, "lon": 0}))),
+    # sorting unknown keys of mixed types
+    "origin_mixed_keys": Found(TypeError, lambda: workspace_from_dict(
+        _fig1(origin={"lat": 1, "lon": 1, True: 0, "x": 0}))),
+    # (xmax - xmin) / resolution overflowing to inf, then round(inf)
+    "cells_overflow": Found(OverflowError, lambda: workspace_from_dict(
+        _fig1(bounds={"x": [-1e308, 1e308], "y": [0, 10]}))),
+    "cells_overflow_resolution": Found(OverflowError, lambda: workspace_from_dict(
+        _fig1(grid={"resolution": 1e-320}))),
+    # `d["line"] not in lines` with a list or a mapping as the line
+    "unhashable_inspection_line": Found(TypeError, lambda: workspace_from_dict(
+        _powerline_inspection(line=["line_a"]))),
+    "unhashable_inspection_line_mapping": Found(TypeError, lambda: workspace_from_dict(
+        _powerline_inspection(line={"a": 1}))),
+    # a finite but huge standoff made the corridor's offsets infinite (GEOSException)
+    "corridor_overflow": Found(GEOSException, lambda: workspace_from_dict(
+        _powerline_inspection(standoff=1e308))),
 }
 
 
-def _innermost_ltlplan_function(exc: BaseException) -> str | None:
-    frames = [f for f in traceback.extract_tb(exc.__traceback__)
-              if str(Path(f.filename).resolve()).startswith(PACKAGE)]
-    return frames[-1].name if frames else None
-
-
-def _signature(exc: BaseException) -> tuple[type, str | None]:
-    return type(exc), _innermost_ltlplan_function(exc)
-
-
-@functools.cache
-def _still_broken() -> frozenset[tuple[type, str]]:
-    """The signatures of the known bugs whose reproduction still fails that way."""
-    broken = set()
-    for bug in KNOWN_BUGS.values():
-        try:
-            bug.reproduce()
-        except InputError:
-            continue
-        except Exception as exc:  # noqa: BLE001 - any foreign exception is the bug
-            if _signature(exc) == (bug.exception, bug.where):
-                broken.add((bug.exception, bug.where))
-    return frozenset(broken)
+def _event(name: str) -> None:
+    if currently_in_test_context():  # the regression tests call read_or_refuse directly
+        event(name)
 
 
 def read_or_refuse(read: Callable[[], object]) -> object:
-    """Run one read: a Workspace or an InputError are fine, a known bug is tolerated (and
-    counted), anything else fails the test."""
+    """Run one read: a Workspace or an InputError with a message; anything else raises."""
     try:
         result = read()
     except InputError as err:
         assert str(err).strip(), "an InputError with no message"
-        event("InputError")
+        _event("InputError")
         return err
-    except Exception as exc:
-        if _signature(exc) in _still_broken():
-            event(f"known bug {type(exc).__name__} in {_innermost_ltlplan_function(exc)}")
-            return exc
-        raise
     assert isinstance(result, Workspace), type(result)
-    event("Workspace")
+    _event("Workspace")
     return result
 
 
-@pytest.mark.parametrize("name", [
-    pytest.param(name, marks=pytest.mark.xfail(strict=True, raises=bug.exception,
-                                               reason=bug.reason))
-    for name, bug in KNOWN_BUGS.items()])
-def test_known_bug(name):
-    """Each reproduction gives a Workspace or an InputError, nothing else."""
-    bug = KNOWN_BUGS[name]
+@pytest.mark.parametrize("name", list(FOUND))
+def test_found_by_the_fuzz(name):
+    """Each reproduction gives a Workspace or an InputError naming the file, not the
+    foreign exception it once raised."""
     try:
-        bug.reproduce()
-    except InputError:
-        pass
+        read_or_refuse(FOUND[name].reproduce)
+    except FOUND[name].exception as exc:
+        pytest.fail(f"{name}: {type(exc).__name__}: {exc}")
 
 
 # ------------------------------------------------------------------------------ strategies
@@ -260,7 +209,11 @@ def mutated_documents(draw) -> dict:
         elif kind == "retype":
             parent[key] = _retype(parent[key])
         elif kind == "scale" and isinstance(parent[key], (int, float)):
-            parent[key] = parent[key] * draw(st.sampled_from([0, -1, 0.5, 2, 1e300, 1e-300, 1e308, 1e-310]))
+            factor = draw(st.sampled_from([0, -1, 0.5, 2, 1e300, 1e-300, 1e308, 1e-310]))
+            try:
+                parent[key] = parent[key] * factor
+            except OverflowError:  # a huge integer times a float: keep the integer
+                pass
         elif isinstance(parent, dict):
             parent[draw(keys)] = draw(yamlish)
         else:

@@ -331,10 +331,6 @@ def test_simulate_trajectory_png_is_a_folder(tmp_path):
     assert snapshot(tmp_path) == before
 
 
-@pytest.mark.xfail(strict=True, reason="cli.simulate checks only the folder (check_output_folder) "
-                   "before flying; out/trajectory.png being a folder is found by Staging.path "
-                   "in write_outputs, after the whole flight (issue 10: every output location "
-                   "checked before work starts)")
 def test_simulate_trajectory_png_folder_found_before_flying(tmp_path, calls):
     _png_folder(tmp_path)
     run = run_inprocess("simulate", "site.yaml", "-o", "out", cwd=tmp_path)
@@ -429,9 +425,6 @@ def test_json_carries_a_schema(tmp_path, command):
     assert isinstance(schema, str) and re.search(r"\d", schema), schema
 
 
-@pytest.mark.xfail(strict=True, reason="simulate --json has no 'schema': SimResult.summary() "
-                   "(ltlplan/sim/simulate.py) and cli.simulate never add one, unlike "
-                   "PlanResult/CheckResult.to_dict (PLAN_SCHEMA, CHECK_SCHEMA)")
 def test_simulate_json_carries_a_schema(tmp_path):
     schema = _schema(tmp_path, "simulate")
     assert isinstance(schema, str) and re.search(r"\d", schema), schema
