@@ -153,30 +153,6 @@ def workspaces(draw, min_cells=3, max_cells=7, resolutions=(1.0, 0.5), max_obsta
     return _start(draw, data)
 
 
-def _short_inner_bend(pts, inspection) -> bool:
-    """Does a corridor piece (the stretch, its first or last ``width``) bend by theta towards
-    its own side with a leg shorter than depth * sin(theta), so that the other leg's strip
-    reaches back past its end? There ltlplan's band (Shapely's single-sided buffer) is
-    smaller than the README's definition (on 4000 random bends, exactly those): see
-    test_short_leg_bent_towards_the_corridor_follows_the_readme. Such sites are kept out of
-    the battery so that it tests everything else."""
-    cum = [0.0, *itertools.accumulate(math.dist(p, q) for p, q in itertools.pairwise(pts))]
-    s0, s1 = inspection["from"] * cum[-1], inspection["to"] * cum[-1]
-    w, sign = inspection["width"], 1.0 if inspection["side"] == "left" else -1.0
-    depth = inspection["standoff"] + w / 2
-    for k in range(1, len(pts) - 1):
-        (ax, ay), (bx, by), (cx, cy) = pts[k - 1], pts[k], pts[k + 1]
-        cross = (bx - ax) * (cy - by) - (by - ay) * (cx - bx)
-        dot = (bx - ax) * (cx - bx) + (by - ay) * (cy - by)
-        if sign * cross <= 0:
-            continue  # the corridor is on the outer side of this bend: a round corner
-        reach = depth * math.sin(math.atan2(abs(cross), dot))
-        for a, b in ((s0, s1), (s0, s0 + w), (s1 - w, s1)):
-            if a < cum[k] < b and min(cum[k] - a, b - cum[k]) < reach:
-                return True
-    return False
-
-
 @st.composite
 def powerline_sites(draw):
     """A conductor of 1 or 2 spans across the site with an inspection corridor beside it,
@@ -208,7 +184,6 @@ def powerline_sites(draw):
     }
     length = sum(math.dist(p, q) for p, q in itertools.pairwise(pts))
     assume((inspection["to"] - inspection["from"]) * length >= 2 * width)
-    assume(not _short_inner_bend(pts, inspection))
     obstacles = []
     if draw(st.booleans()):
         obstacles.append({"name": "t0", "center": [_quarter(draw, xmin, xmax),
@@ -580,18 +555,14 @@ def test_waypoint_check_can_fail():
         check_waypoints(site, cut)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "ltlplan builds a corridor piece with Shapely's single-sided buffer, which drops part of "
-    "the band where the piece bends towards its side with a leg shorter than depth * "
-    "sin(turn); the README defines the band by distance to the stretch (reported, issue 7)"))
 def test_short_leg_bent_towards_the_corridor_follows_the_readme():
     """s_end is the last metre [2.32, 3.32] of the stretch [0, 0.75 * 4.42 m] and spans the
     bend at (3, 0.5) (arc length 2.36), which turns left by 18 degrees, towards the corridor
     (side left): its first leg is 0.04 m, shorter than 1.25 * sin(18 deg) = 0.39 m, so the
     second leg's strip reaches back past it. By the README the centre (3.5, 1.5) of cell
     (3, 1) is 1.09 m from s_end's stretch, on its left (the band is [0.25, 1.25]), and it is
-    the only cell of s_end; ltlplan's s_end holds no cell and calls the inspection
-    infeasible ("region 's_end' ... lies entirely within the radius of the obstacles")."""
+    the only cell of s_end. (A single offset of the whole stretch, as Shapely's one-sided
+    buffer makes it, drops that part of the band: ltlplan builds the band strip by strip.)"""
     data = {
         "bounds": {"x": [0, 6], "y": [0, 5]},
         "grid": {"resolution": 1.0, "connectivity": 8},

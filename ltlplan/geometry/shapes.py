@@ -24,6 +24,8 @@ are closed shapes (boundary included).
 
 from __future__ import annotations
 
+import itertools
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -313,11 +315,45 @@ def corridor(line, start: float, stop: float, standoff: float, width: float, sid
     >>> [round(v, 6) for v in band.bounds], round(band.area, 6)
     ([0.0, -3.5, 10.0, -2.5], 10.0)
     """
-    stretch = substring(LineString(line), start, stop)
+    stretch = shapely.get_coordinates(substring(LineString(line), start, stop))
     sign = 1.0 if side == "left" else -1.0
-    outer = stretch.buffer(sign * (standoff + width / 2), single_sided=True, cap_style="flat")
-    inner = stretch.buffer(sign * (standoff - width / 2), single_sided=True, cap_style="flat")
-    return outer.difference(inner) if standoff > width / 2 else outer
+    outer = _side_band(stretch, standoff + width / 2, sign)
+    if standoff > width / 2:
+        return outer.difference(_side_band(stretch, standoff - width / 2, sign))
+    return outer
+
+
+#: Segments per quarter circle of a corridor's round outer corners (shapely's default is 8).
+_ARC_QUAD_SEGS = 16
+
+
+def _side_band(points: np.ndarray, depth: float, sign: float):
+    """Return the points within ``depth`` of a polyline on one side (``sign`` +1 left, -1
+    right): one flat-ended strip beside each segment, and a round wedge at each corner that
+    turns away from that side. A union of strips, not one offset of the whole polyline: an
+    offset drops the part of a strip that reaches back past a short leg bent towards the
+    side, which is still within ``depth`` of the line."""
+    pieces = []
+    normals = []
+    for a, b in itertools.pairwise(points):
+        d = b - a
+        length = float(np.hypot(*d))
+        if length == 0.0:
+            continue
+        n = sign * np.array([-d[1], d[0]]) / length
+        normals.append((a, b, n, d))
+        pieces.append(ShapelyPolygon([a, b, b + depth * n, a + depth * n]))
+    for (_, v, n1, d1), (_, _, n2, d2) in itertools.pairwise(normals):
+        turn = d1[0] * d2[1] - d1[1] * d2[0]
+        if sign * turn >= 0:
+            continue  # turning towards the side: the strips overlap, no gap to fill
+        t1 = math.atan2(n1[1], n1[0])
+        sweep = math.remainder(math.atan2(n2[1], n2[0]) - t1, 2 * math.pi)
+        steps = max(2, math.ceil(abs(sweep) / (math.pi / 2) * _ARC_QUAD_SEGS))
+        t = t1 + np.linspace(0.0, sweep, steps + 1)
+        arc = v + depth * np.column_stack([np.cos(t), np.sin(t)])
+        pieces.append(ShapelyPolygon([v, *arc]))
+    return shapely.union_all(pieces)
 
 
 @dataclass(frozen=True)
