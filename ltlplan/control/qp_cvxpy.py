@@ -84,14 +84,18 @@ def _solve_each(prob, x, target, A_par, b_par, x0, A, b, s, m, tight, tol, out, 
         if np.any(bi == -np.inf):
             continue
         target.value = s * x0[i]
-        # Parameters must be finite; a zero row with b = 0 is the same as no row.
-        off = bi == np.inf
-        Ai, bi = np.where(off[:, None], 0.0, A[i]), np.where(off, 0.0, bi)
+        Ai, bi = _without_empty_rows(A[i], bi, tol)
+        if Ai is None:
+            continue  # a row 0 <= b < 0: infeasible, whatever x
+        if not np.any(Ai):
+            out[i], feasible[i] = x0[i], True  # no constraint left: x0 is the optimum
+            continue
         if m:
             A_par.value, b_par.value = Ai, bi
         settled = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
         try:
-            prob.solve(solver=cp.CLARABEL, **tight)
+            # no warm start: Clarabel's cached state after one QP answered the next wrongly
+            prob.solve(solver=cp.CLARABEL, warm_start=False, **tight)
             stalled = prob.status not in settled
         except cp.error.SolverError:
             stalled = True
@@ -100,7 +104,7 @@ def _solve_each(prob, x, target, A_par, b_par, x0, A, b, s, m, tight, tol, out, 
             # its iteration limit, even on QPs whose x0 is feasible); its defaults
             # still give a usable, if less accurate, answer.
             try:
-                prob.solve(solver=cp.CLARABEL)
+                prob.solve(solver=cp.CLARABEL, warm_start=False)
             except cp.error.SolverError as exc:
                 raise RuntimeError(f"Clarabel failed on QP {i}") from exc
         if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
@@ -114,6 +118,22 @@ def _solve_each(prob, x, target, A_par, b_par, x0, A, b, s, m, tight, tol, out, 
                 raise RuntimeError(f"Clarabel returned status {prob.status!r} for QP {i}")
             out[i] = x0[i]
             feasible[i] = True
+
+
+def _without_empty_rows(A: np.ndarray, b: np.ndarray, tol: float):
+    """Return (A, b) with every row that constrains nothing (a zero row, or b = +inf)
+    replaced by a copy of a row that does, so the problem keeps its shape; (None, None) when
+    a zero row demands 0 <= b < 0; all-zero rows when nothing constrains x.
+
+    Clarabel stalls or answers wrongly on zero rows, and Parameters must be finite.
+    """
+    empty = (b == np.inf) | ~np.any(A, axis=1)
+    if np.any(empty & (b < -max(tol, CERTIFY_FLOOR))):
+        return None, None
+    if empty.all():
+        return np.zeros_like(A), np.zeros_like(b)
+    keep = int(np.flatnonzero(~empty)[0])
+    return (np.where(empty[:, None], A[keep], A), np.where(empty, b[keep], b))
 
 
 def target_feasible(x0: np.ndarray, A: np.ndarray, b: np.ndarray, s: np.ndarray,
