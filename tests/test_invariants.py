@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import copy
 import csv
-import functools
 import json
 import math
 import os
@@ -285,24 +284,9 @@ PRIMED = (np.array([[0.0, 1.0], [0.0, 0.008], [0.008, -1.0], [0.0, 0.0]]),
           np.array([0.0, 0.0, 0.0, -1.0]))
 
 
-@functools.cache
-def _cvxpy_primed_by_zero_rows() -> bool:
-    """Whether the cvxpy backend still answers a QP wrongly right after one whose rows are
-    all zero (see test_cvxpy_backend_after_an_all_zero_qp)."""
-    try:
-        return bool(_all_zero_then(*PRIMED, "cvxpy").feasible[1])
-    except RuntimeError:
-        return True
-
-
-@pytest.mark.xfail(strict=True, reason=(
-    "control/qp_cvxpy.py: the parametrised problem is re-solved with cvxpy's default "
-    "warm_start=True; right after a QP whose A is all zero (also what rows with b = +inf "
-    "become) Clarabel's cached solver answers the next QP of the same shape wrongly: this "
-    "infeasible QP (a zero row with b = -1) comes back feasible with x ~ -2.6e9 (other "
-    "data: RuntimeError 'Clarabel failed'); alone, or with warm_start=False, it is "
-    "infeasible, as fast and osqp say. polish() also returns an uncertified x unchecked"))
 def test_cvxpy_backend_after_an_all_zero_qp():
+    """Found by the property below: warm-started after an all-zero QP, Clarabel answered
+    the next QP of the same shape wrongly (this infeasible one came back feasible)."""
     fast, ref = _all_zero_then(*PRIMED, "fast"), _all_zero_then(*PRIMED, "cvxpy")
     assert fast.feasible.tolist() == [True, False]
     assert ref.feasible.tolist() == fast.feasible.tolist()
@@ -313,24 +297,9 @@ STALLS = (np.array([[0.0, -2.0]]), np.array([[[0.0, 0.0], [0.0, -1.0], [0.0, -2.
           np.array([[0.0, 0.0, 1.0]]), np.array([1.0, 4.0]))
 
 
-@functools.cache
-def _cvxpy_stalls() -> bool:
-    """Whether the cvxpy backend still raises on STALLS (see test_cvxpy_backend_stalls)."""
-    from ltlplan.control.qp import solve_qp_batch
-
-    try:
-        solve_qp_batch(*STALLS, backend="cvxpy")
-    except RuntimeError:
-        return True
-    return False
-
-
-@pytest.mark.xfail(strict=True, raises=RuntimeError, reason=(
-    "control/qp_cvxpy.py _solve_each: Clarabel fails (SolverError at the tight and at the "
-    "default tolerances) on a small feasible QP, x0 = (0, -2), w = (1, 4), rows [0, 0], "
-    "[0, -1], [0, -2], b = (0, 0, 1), whose optimum is (0, 0) (fast and osqp agree); the "
-    "backend raises RuntimeError 'Clarabel failed on QP 0' instead of answering"))
 def test_cvxpy_backend_stalls():
+    """Found by the property below: zero rows and parallel rows stalled Clarabel (the
+    backend raised 'Clarabel failed')."""
     from ltlplan.control.qp import solve_qp_batch
 
     ref = solve_qp_batch(*STALLS, backend="cvxpy")
@@ -346,21 +315,10 @@ def test_fast_and_cvxpy_backends_agree(case):
     x0, A, b, w = case
     margins = np.array([_feasibility_margin(A[k], b[k]) for k in range(len(x0))])
     keep = np.abs(margins) > 1e-4  # too close to the boundary to have one answer
-    if _cvxpy_primed_by_zero_rows():
-        # the known bug above, while it lasts: no all-zero QP, and a plain QP of the same
-        # shape first, so that an all-zero QP solved before this test cannot prime it
-        keep &= np.abs(A).reshape(len(A), -1).max(axis=1) > 0
-        m, n = A.shape[1:]
-        solve_qp_batch(np.zeros((1, n)), np.eye(m, n)[None], np.ones((1, m)), backend="cvxpy")
     assume(keep.any())
     x0, A, b, margins = x0[keep], A[keep], b[keep], margins[keep]
     fast = solve_qp_batch(x0, A, b, w, backend="fast")
-    try:
-        ref = solve_qp_batch(x0, A, b, w, backend="cvxpy")
-    except RuntimeError as exc:  # test_cvxpy_backend_stalls, while it lasts
-        if "Clarabel failed" in str(exc) and _cvxpy_stalls():
-            assume(False)
-        raise
+    ref = solve_qp_batch(x0, A, b, w, backend="cvxpy")
     np.testing.assert_array_equal(fast.feasible, margins > 0)
     np.testing.assert_array_equal(ref.feasible, margins > 0)
     assert np.isnan(fast.x[~fast.feasible]).all() and np.isnan(ref.x[~ref.feasible]).all()
