@@ -363,6 +363,21 @@ def plan(ctx, workspace, spec_file, formula, alpha, output, fmt, laps, end, dot_
     sys.exit(_exit_code(result.classification))
 
 
+def _kernels_cached() -> bool:
+    """True when numba's cache holds the closed loop's kernels for this Python, newer than
+    their sources (else importing them compiles, ~30 s, once)."""
+    from pathlib import Path
+
+    package = Path(__file__).parent
+    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    for module in ("control/kernels.py", "sim/rollout.py"):
+        source = package / module
+        index = list((source.parent / "__pycache__").glob(f"{source.stem}.*.{tag}.nbi"))
+        if not index or max(i.stat().st_mtime for i in index) < source.stat().st_mtime:
+            return False
+    return True
+
+
 @contextmanager
 def _rollout_progress(runs: int):
     """Yield a ``progress(step)`` callback drawing a rich bar for Monte Carlo runs."""
@@ -421,6 +436,8 @@ def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp
                                                              else [])
     check_outputs(out_dir, output_names(runs, figure_names,
                                         ws.origin is not None and ws.altitude is not None))
+    if not _flag("quiet") and not _kernels_cached():
+        _stderr("compiling the controller, once, about 30 s")
     from ltlplan.export.simulation import write_outputs
     from ltlplan.plots import save_timeseries, save_trajectories
     from ltlplan.sim.simulate import simulate as run_simulate
