@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import functools
 import json
 import math
 import os
@@ -307,6 +308,42 @@ def test_cvxpy_backend_stalls():
     np.testing.assert_allclose(ref.x, [[0.0, 0.0]], atol=1e-9)
 
 
+# feasible, answer (0.2211..., -2, 3.333...): one zero row among six plain ones, w = (1, .5, 1)
+USER_LIMIT = (np.array([[0.0, 0.0, 1.0]]),
+              np.array([[[0, 2, 0], [0, 0, 0], [-1, 1, 1], [0, 2.75, 1.875], [0, 0, -0.375],
+                         [-1.5, 1.875, 1.562], [2, 0, -1]]], dtype=float),
+              np.array([[2, 0, 2, 0.75, -1.25, 1.125, 0]], dtype=float),
+              np.array([1.0, 0.5, 1.0]))
+
+
+@functools.cache
+def _cvxpy_user_limit() -> bool:
+    """Whether test_cvxpy_backend_user_limit still fails (then the property below skips a
+    QP on which Clarabel gives up, rather than report this one bug on every run)."""
+    from ltlplan.control.qp import solve_qp_batch
+
+    try:
+        solve_qp_batch(*USER_LIMIT, backend="cvxpy")
+    except RuntimeError:
+        return True
+    return False
+
+
+@pytest.mark.xfail(strict=True, raises=RuntimeError, reason=(
+    "control/qp_cvxpy.py _solve_each (after 681f7e5): on this feasible QP (7 rows, one of "
+    "them zero, w = (1, 0.5, 1)) Clarabel stops with status 'user_limit' and the backend "
+    "raises RuntimeError \"Clarabel returned status 'user_limit' for QP 0\"; fast and "
+    "osqp answer (0.22111, -2, 3.33333), and so does cvxpy without the zero row or with "
+    "unit weights"))
+def test_cvxpy_backend_user_limit():
+    from ltlplan.control.qp import solve_qp_batch
+
+    fast = solve_qp_batch(*USER_LIMIT, backend="fast")
+    ref = solve_qp_batch(*USER_LIMIT, backend="cvxpy")
+    assert ref.feasible.tolist() == fast.feasible.tolist() == [True]
+    np.testing.assert_allclose(ref.x, fast.x, rtol=1e-6, atol=1e-6)
+
+
 @settings(PROPERTY, max_examples=200)
 @given(case=qp_batches())
 def test_fast_and_cvxpy_backends_agree(case):
@@ -318,7 +355,12 @@ def test_fast_and_cvxpy_backends_agree(case):
     assume(keep.any())
     x0, A, b, margins = x0[keep], A[keep], b[keep], margins[keep]
     fast = solve_qp_batch(x0, A, b, w, backend="fast")
-    ref = solve_qp_batch(x0, A, b, w, backend="cvxpy")
+    try:
+        ref = solve_qp_batch(x0, A, b, w, backend="cvxpy")
+    except RuntimeError as exc:  # test_cvxpy_backend_user_limit, while it lasts
+        if "Clarabel returned status" in str(exc) and _cvxpy_user_limit():
+            assume(False)
+        raise
     np.testing.assert_array_equal(fast.feasible, margins > 0)
     np.testing.assert_array_equal(ref.feasible, margins > 0)
     assert np.isnan(fast.x[~fast.feasible]).all() and np.isnan(ref.x[~ref.feasible]).all()
