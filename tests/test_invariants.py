@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import copy
 import csv
-import functools
 import json
 import math
 import os
@@ -316,26 +315,9 @@ USER_LIMIT = (np.array([[0.0, 0.0, 1.0]]),
               np.array([1.0, 0.5, 1.0]))
 
 
-@functools.cache
-def _cvxpy_user_limit() -> bool:
-    """Whether test_cvxpy_backend_user_limit still fails (then the property below skips a
-    QP on which Clarabel gives up, rather than report this one bug on every run)."""
-    from ltlplan.control.qp import solve_qp_batch
-
-    try:
-        solve_qp_batch(*USER_LIMIT, backend="cvxpy")
-    except RuntimeError:
-        return True
-    return False
-
-
-@pytest.mark.xfail(strict=True, raises=RuntimeError, reason=(
-    "control/qp_cvxpy.py _solve_each (after 681f7e5): on this feasible QP (7 rows, one of "
-    "them zero, w = (1, 0.5, 1)) Clarabel stops with status 'user_limit' and the backend "
-    "raises RuntimeError \"Clarabel returned status 'user_limit' for QP 0\"; fast and "
-    "osqp answer (0.22111, -2, 3.33333), and so does cvxpy without the zero row or with "
-    "unit weights"))
 def test_cvxpy_backend_user_limit():
+    """A zero row among parallel ones with unequal weights once made Clarabel stop at its
+    iteration limit ('user_limit') and the backend raise."""
     from ltlplan.control.qp import solve_qp_batch
 
     fast = solve_qp_batch(*USER_LIMIT, backend="fast")
@@ -355,12 +337,7 @@ def test_fast_and_cvxpy_backends_agree(case):
     assume(keep.any())
     x0, A, b, margins = x0[keep], A[keep], b[keep], margins[keep]
     fast = solve_qp_batch(x0, A, b, w, backend="fast")
-    try:
-        ref = solve_qp_batch(x0, A, b, w, backend="cvxpy")
-    except RuntimeError as exc:  # test_cvxpy_backend_user_limit, while it lasts
-        if "Clarabel returned status" in str(exc) and _cvxpy_user_limit():
-            assume(False)
-        raise
+    ref = solve_qp_batch(x0, A, b, w, backend="cvxpy")
     np.testing.assert_array_equal(fast.feasible, margins > 0)
     np.testing.assert_array_equal(ref.feasible, margins > 0)
     assert np.isnan(fast.x[~fast.feasible]).all() and np.isnan(ref.x[~ref.feasible]).all()

@@ -33,7 +33,7 @@ _PROBLEMS: dict[tuple[int, int], tuple[Any, ...]] = {}
 
 
 def problem(m: int, n: int) -> tuple[Any, ...]:
-    """Return the parametrised problem of m rows and n unknowns, built on first use:
+    """Return the parametrised problem of m >= 1 rows and n unknowns, built on first use:
     (problem, x, scale, target, A, b)."""
     import cvxpy as cp  # deferred: importing cvxpy costs ~2 s
 
@@ -58,10 +58,7 @@ def solve(
     """Solve the validated batch with Clarabel; return (x, feasible), NaN rows where
     infeasible."""
     B, n = x0.shape
-    m = A.shape[1]
-    prob, x, scale, target, A_par, b_par = problem(m, n)
     s = np.sqrt(w)
-    scale.value = s
     tight = {
         "tol_feas": max(tol, _CLARABEL_GAP),
         "tol_gap_abs": _CLARABEL_GAP,
@@ -72,26 +69,26 @@ def solve(
     with warnings.catch_warnings():
         # "solution may be inaccurate": the answers are polished and certified below
         warnings.simplefilter("ignore", UserWarning)
-        _solve_each(prob, x, target, A_par, b_par, x0, A, b, s, m, tight, tol, out, feasible)
+        _solve_each(x0, A, b, s, tight, tol, out, feasible)
     return out, feasible
 
 
-def _solve_each(prob, x, target, A_par, b_par, x0, A, b, s, m, tight, tol, out, feasible):
+def _solve_each(x0, A, b, s, tight, tol, out, feasible):
     import cvxpy as cp
 
     for i in range(len(x0)):
         bi = b[i]
         if np.any(bi == -np.inf):
             continue
-        target.value = s * x0[i]
         Ai, bi = _without_empty_rows(A[i], bi, tol)
         if Ai is None:
             continue  # a row 0 <= b < 0: infeasible, whatever x
-        if not np.any(Ai):
+        if len(Ai) == 0:
             out[i], feasible[i] = x0[i], True  # no constraint left: x0 is the optimum
             continue
-        if m:
-            A_par.value, b_par.value = Ai, bi
+        prob, x, scale, target, A_par, b_par = problem(*Ai.shape)
+        scale.value, target.value = s, s * x0[i]
+        A_par.value, b_par.value = Ai, bi
         settled = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
         try:
             # no warm start: Clarabel's cached state after one QP answered the next wrongly
@@ -121,19 +118,16 @@ def _solve_each(prob, x, target, A_par, b_par, x0, A, b, s, m, tight, tol, out, 
 
 
 def _without_empty_rows(A: np.ndarray, b: np.ndarray, tol: float):
-    """Return (A, b) with every row that constrains nothing (a zero row, or b = +inf)
-    replaced by a copy of a row that does, so the problem keeps its shape; (None, None) when
-    a zero row demands 0 <= b < 0; all-zero rows when nothing constrains x.
+    """Return (A, b) without the rows that constrain nothing (a zero row, or b = +inf), or
+    (None, None) when a zero row demands 0 <= b < 0.
 
-    Clarabel stalls or answers wrongly on zero rows, and Parameters must be finite.
+    Clarabel stalls, or answers the next problem wrongly, on zero rows; duplicating a real
+    row in their place stalls it too. Parameters must be finite.
     """
     empty = (b == np.inf) | ~np.any(A, axis=1)
     if np.any(empty & (b < -max(tol, CERTIFY_FLOOR))):
         return None, None
-    if empty.all():
-        return np.zeros_like(A), np.zeros_like(b)
-    keep = int(np.flatnonzero(~empty)[0])
-    return (np.where(empty[:, None], A[keep], A), np.where(empty, b[keep], b))
+    return A[~empty], b[~empty]
 
 
 def target_feasible(x0: np.ndarray, A: np.ndarray, b: np.ndarray, s: np.ndarray,
