@@ -1,5 +1,5 @@
-"""The reference QP backend: one parametrised cvxpy problem per shape, solved by Clarabel,
-then polished onto its active face and certified by KKT (see :func:`polish`).
+"""The reference QP backend: one parametrised cvxpy problem per shape, solved by Clarabel
+(OSQP through cvxpy where Clarabel gives up), then polished onto its active face and certified by KKT (see :func:`polish`).
 
 cvxpy is imported on first use only (importing it costs ~2 s).
 """
@@ -73,6 +73,40 @@ def solve(
     return out, feasible
 
 
+def _attempts(tight: dict, tol: float):
+    """The solver calls tried in turn until one settles: Clarabel with tight gaps, Clarabel
+    with its defaults (tight gaps stall it on nearly degenerate data), then OSQP through
+    cvxpy (Clarabel also gives up on some rank-deficient QPs that OSQP solves); every answer
+    is polished and certified alike."""
+    import cvxpy as cp
+
+    # no warm start: Clarabel's cached state after one QP answered the next wrongly
+    yield {"solver": cp.CLARABEL, "warm_start": False, **tight}
+    yield {"solver": cp.CLARABEL, "warm_start": False}
+    eps = max(tol, CERTIFY_FLOOR)
+    yield {"solver": cp.OSQP, "warm_start": False, "eps_abs": eps, "eps_rel": eps,
+           "max_iter": 200_000, "polishing": True}
+
+
+def _solve_one(prob, tight: dict, tol: float, i: int) -> str:
+    """Solve ``prob`` by the first attempt that settles; return its status."""
+    import cvxpy as cp
+
+    settled = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
+    error = None
+    for options in _attempts(tight, tol):
+        try:
+            prob.solve(**options)
+        except cp.error.SolverError as exc:
+            error = exc
+            continue
+        if prob.status in settled:
+            return prob.status
+    if prob.status is None:
+        raise RuntimeError(f"no solver settled QP {i}") from error
+    return prob.status
+
+
 def _solve_each(x0, A, b, s, tight, tol, out, feasible):
     import cvxpy as cp
 
@@ -89,30 +123,16 @@ def _solve_each(x0, A, b, s, tight, tol, out, feasible):
         prob, x, scale, target, A_par, b_par = problem(*Ai.shape)
         scale.value, target.value = s, s * x0[i]
         A_par.value, b_par.value = Ai, bi
-        settled = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
-        try:
-            # no warm start: Clarabel's cached state after one QP answered the next wrongly
-            prob.solve(solver=cp.CLARABEL, warm_start=False, **tight)
-            stalled = prob.status not in settled
-        except cp.error.SolverError:
-            stalled = True
-        if stalled:
-            # Tight gaps can stall Clarabel on nearly degenerate data (an error, or
-            # its iteration limit, even on QPs whose x0 is feasible); its defaults
-            # still give a usable, if less accurate, answer.
-            try:
-                prob.solve(solver=cp.CLARABEL, warm_start=False)
-            except cp.error.SolverError as exc:
-                raise RuntimeError(f"Clarabel failed on QP {i}") from exc
-        if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+        status = _solve_one(prob, tight, tol, i)
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
             out[i] = polish(x.value, x0[i], Ai, bi, s, tol)
             feasible[i] = True
-        elif prob.status not in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            # Clarabel also stalls when x0 itself is feasible but on a face (the optimum
+        elif status not in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            # the solvers also stall when x0 itself is feasible but on a face (the optimum
             # then has zero multipliers on active rows), with a stalled x far off; x0 is
             # then the answer, certified by its own feasibility.
             if not target_feasible(x0[i], Ai, bi, s, tol):
-                raise RuntimeError(f"Clarabel returned status {prob.status!r} for QP {i}")
+                raise RuntimeError(f"no solver settled QP {i} (status {status!r})")
             out[i] = x0[i]
             feasible[i] = True
 
