@@ -1,7 +1,7 @@
 """ltlplan: LTL mission planning for aerial robots.
 
 >>> from ltlplan import plan
->>> plan("workspaces/paper_fig1.yaml").classification  # doctest: +SKIP
+>>> plan("workspaces/paper_fig1.yaml").classification
 'feasible'
 """
 
