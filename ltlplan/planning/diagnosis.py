@@ -66,9 +66,12 @@ def infeasible_reason(ws: Workspace, spec: Spec, grid: GridTS, warned: bool,
     True when the formula does not forbid the obstacles (then regions inside them count)."""
     if not spot_tool.is_satisfiable(spec.formula):
         return "the formula is unsatisfiable: Spot proves that no behaviour satisfies it"
+    needed = needed_regions(spec, ws)
+    cell_labels = np.array([grid.label_sets[k] for k in range(len(grid.label_sets))])
+    for name in needed:
+        if not any(name in labels for labels in cell_labels):
+            return _uncaptured_reason(ws, name)
     if not warned:
-        needed = needed_regions(spec, ws)
-        cell_labels = np.array([grid.label_sets[k] for k in range(len(grid.label_sets))])
         free_set = np.array(["obs" not in s for s in cell_labels], dtype=bool)
         free = free_set[grid.label_ids]
         reach = _free_component(grid, free, np.array([grid.start]))
@@ -93,6 +96,34 @@ def infeasible_reason(ws: Workspace, spec: Spec, grid: GridTS, warned: bool,
                 f"{' or '.join(blockers)} it could be done")
     return ("no run on this grid satisfies the formula: the regions it needs are reachable, "
             "but not in the order or as often as it demands")
+
+
+#: How many times finer than the workspace's a grid may be offered to capture a region.
+_FINER = (2, 4, 5, 8, 10, 16, 20, 25, 32, 50, 64, 100)
+
+
+def _uncaptured_reason(ws: Workspace, name: str) -> str:
+    """Say why region ``name`` labels no cell: it lies outside the bounds, or holds no cell
+    centre at this resolution (naming the coarsest finer one whose centres it holds)."""
+    region = next(r for r in ws.regions if r.name == name)
+    xmin, ymin, xmax, ymax = ws.bounds
+    rx0, ry0, rx1, ry1 = region.bounds
+    what = f"region '{name}', which the formula needs, labels no cell:"
+    if rx1 < xmin or rx0 > xmax or ry1 < ymin or ry0 > ymax:
+        return f"{what} it lies outside the bounds"
+    for k in _FINER:
+        res = ws.resolution / k
+        i = np.arange(max(0, int((rx0 - xmin) / res) - 1), min(round((xmax - xmin) / res),
+                                                                int((rx1 - xmin) / res) + 2))
+        j = np.arange(max(0, int((ry0 - ymin) / res) - 1), min(round((ymax - ymin) / res),
+                                                                int((ry1 - ymin) / res) + 2))
+        ii, jj = np.meshgrid(i, j)
+        centres = np.column_stack([xmin + (ii.ravel() + 0.5) * res,
+                                   ymin + (jj.ravel() + 0.5) * res])
+        if len(centres) and region.contains(centres).any():
+            return (f"{what} no cell centre lies in it at grid.resolution {ws.resolution:g}; "
+                    f"grid.resolution {res:g} would capture it")
+    return f"{what} it is too small for any grid near grid.resolution {ws.resolution:g}"
 
 
 def _blocking_obstacles(ws: Workspace, automaton: Automaton) -> list[str]:
