@@ -448,7 +448,7 @@ def simulate(workspace, spec_file, formula, out_dir, runs, seed, noise_scale, qp
                                                              else [])
     check_outputs(out_dir, output_names(runs, figure_names,
                                         ws.origin is not None and ws.altitude is not None))
-    if not _flag("quiet") and not _kernels_cached():
+    if _show_progress() and not _kernels_cached():
         _stderr("compiling the controller, once, about 30 s")
     from ltlplan.export.simulation import write_outputs
     from ltlplan.plots import save_timeseries, save_trajectories
