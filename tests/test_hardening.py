@@ -428,3 +428,20 @@ def test_json_carries_a_schema(tmp_path, command):
 def test_simulate_json_carries_a_schema(tmp_path):
     schema = _schema(tmp_path, "simulate")
     assert isinstance(schema, str) and re.search(r"\d", schema), schema
+
+
+def test_too_many_runs_answered_with_how_many_fit(tmp_path):
+    """--runs times the steps of a flight is checked before planning or flying, and the
+    number of runs offered does fit the same budget."""
+    from ltlplan.sim.simulate import RECORD_BYTES
+
+    site = tmp_path / "site.yaml"
+    site.write_text(FIG1.read_text(encoding="utf-8"), encoding="utf-8")
+    before = snapshot(tmp_path)
+    run = run_inprocess("simulate", site.name, "--runs", "1000000", "--max-memory", "1G",
+                        "-o", "out", cwd=tmp_path)
+    first = assert_refused(run, "--runs")
+    fit = int(re.search(r"at most (\d+) fit", first).group(1))
+    steps = int(re.search(r"up to (\d+) steps", first).group(1))
+    assert 0 < fit * steps * RECORD_BYTES <= 2**30 < (fit + 1) * steps * RECORD_BYTES
+    assert snapshot(tmp_path) == before

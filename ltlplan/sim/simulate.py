@@ -18,6 +18,7 @@ from ltlplan.exceptions import InputError
 from ltlplan.geometry import deepest_point, labels_at
 from ltlplan.geometry.compiled import REGION_BAND
 from ltlplan.planning import FEASIBLE, INFEASIBLE, POSSIBLY_FEASIBLE, PlanResult, plan
+from ltlplan.planning.resources import available_bytes
 from ltlplan.sim.dynamics import NoiseStream
 from ltlplan.sim.records import Loop, Noise, RegionRequests, loop_records
 from ltlplan.sim.rollout import RolloutPool, fill_finished
@@ -337,6 +338,26 @@ def check_start(ws: Workspace, mode: str) -> None:
             )
 
 
+#: Bytes recorded per rollout and step (state, inputs, blend, mode, flags, target) plus the
+#: verdicts' share; an upper bound, checked before anything is allocated.
+RECORD_BYTES = 64
+
+
+def check_flight_memory(ws: Workspace, runs: int, max_memory: int | None = None) -> None:
+    """Raise InputError, naming --runs and how many runs fit, when recording ``runs``
+    rollouts of up to ``t_max / dt`` steps needs more memory than there is."""
+    steps = math.ceil(ws.controller.t_max / ws.controller.dt) + 1
+    need = runs * steps * RECORD_BYTES
+    budget = available_bytes() if max_memory is None else max_memory
+    if need <= budget:
+        return
+    fit = budget // (steps * RECORD_BYTES)
+    raise InputError(
+        f"--runs: {runs} rollouts of up to {steps} steps need about {need / 2**30:.3g} GiB to "
+        f"record, more than the {budget / 2**30:.3g} GiB available; at most {fit} fit "
+        f"(or shorten {ws.path}: controller.t_max, or set --max-memory)")
+
+
 def simulate(
     workspace: Workspace | str | Path,
     formula: str | None = None,
@@ -369,6 +390,7 @@ def simulate(
         raise InputError(f"--noise-scale: must be >= 0, got {noise_scale}")
     if qp not in backend_names():
         raise InputError(f"--qp: unknown backend {qp!r}; known: {', '.join(backend_names())}")
+    check_flight_memory(ws, runs, max_memory)
     result = plan(ws, formula, spec_file, alpha=alpha, max_memory=max_memory)
     spec = result.spec
     mode = MODE_BY_CLASS[result.classification]
