@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog, nnls
 
 from ltlplan.control import qp, qp_cvxpy
-from ltlplan.control.qp import BACKENDS, QPBatchResult, max_min_rate_batch, solve_qp_batch
+from ltlplan.control.qp import QPBatchResult, backend_names, max_min_rate_batch, solve_qp_batch
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -293,7 +293,7 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", backend_names())
 @pytest.mark.parametrize("name", CASES)
 def test_hand_made(name, backend):
     x0, A, b, w, expected = CASES[name]
@@ -314,7 +314,7 @@ def test_tolerance_decides_borderline_feasibility():
     assert not solve_qp_batch(*args, tol=1e-13).feasible[0]
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", backend_names())
 def test_infinite_rhs_and_no_rows(backend):
     x0 = [[3.0, 5.0], [3.0, 5.0], [0.0, 0.0]]
     A = [[[1, 0], [0, 1]]] * 3
@@ -395,7 +395,7 @@ def test_cvxpy_backend_answers_a_feasible_target_on_a_face():
          [0.6753111235363891, 0.7375329731124024], [-0.0, -1.0]]
     b = [1.0, 1.0, 0.4, 0.4, 2.142914335936138, 14.58669900038996, 6.529815838196535,
          1.037063348363148]
-    for backend in BACKENDS:
+    for backend in backend_names():
         res = solve_qp_batch([x0], [A], [b], backend=backend)
         assert res.feasible[0]
         np.testing.assert_allclose(res.x[0], x0, rtol=0, atol=1e-9)
@@ -616,7 +616,7 @@ def test_hypothesis_max_min_rate(rates, lo, width):
 
 def test_registry_names_and_help():
     names = qp.backend_names()
-    assert names[:3] == ("fast", "cvxpy", "osqp") and set(BACKENDS) <= set(names)
+    assert names[:3] == ("fast", "cvxpy", "osqp")
     assert set(qp.backend_help()) == set(names)
     assert all(isinstance(h, str) and h for h in qp.backend_help().values())
     assert [qp.get_backend(n).in_loop for n in names[:3]] == [True, False, False]

@@ -23,7 +23,6 @@ from ltlplan.control.modes import (
     FALLBACK,
     HOLD,
     LAW_MODES,
-    MODE_NAMES,
     NOMINAL,
     RELAXED,
     mode_code,
@@ -45,11 +44,10 @@ from ltlplan.geometry import Obstacle
 from ltlplan.geometry.compiled import ObstacleArrays, barriers_batch, obstacle_arrays
 from ltlplan.workspace import Controller, Vehicle
 
-__all__ = ["FALLBACK", "HOLD", "MODES", "NOMINAL", "QP_TOL", "RELAXED", "Barriers",
+__all__ = ["FALLBACK", "HOLD", "NOMINAL", "QP_TOL", "RELAXED", "Barriers",
            "ControlLaw", "Inputs", "answer_qp_requests", "barriers"]
 
 #: The mode names by code (see :mod:`ltlplan.control.modes`).
-MODES = MODE_NAMES
 
 #: Feasibility tolerance of every QP of the law (``solve_qp_batch``'s default).
 QP_TOL = 1e-9

@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike
 
 from ltlplan.control import qp_cvxpy, qp_osqp
 
-__all__ = ["BACKENDS", "QPBackend", "QPBatchResult", "backend_help", "backend_names",
+__all__ = ["QPBackend", "QPBatchResult", "backend_help", "backend_names",
            "get_backend", "max_min_rate_batch", "register_backend", "solve_qp_batch"]
 
 # The fast backend's constants live with its compiled code, ltlplan.control.kernels:
@@ -266,7 +266,6 @@ for _backend in (
 
 #: Names accepted by the ``backend`` argument of :func:`solve_qp_batch` at import time
 #: (:func:`backend_names` also lists backends registered later).
-BACKENDS: tuple[str, ...] = backend_names()
 
 
 def max_min_rate_batch(

@@ -509,11 +509,6 @@ class Obstacle(Shape):
         """The core as a shapely geometry (a Point or a LineString)."""
         return Point(self.core[0]) if self.is_point else LineString(self.core)
 
-    @property
-    def shape(self):
-        """The core as a shapely geometry; an older name of :attr:`geometry`."""
-        return self.geometry
-
     def draw(self, ax, **style) -> None:
         """Draw the obstacle: a tower filled to its radius, its safety radius dashed and its
         name inside; a conductor as a thick line in its dashed clearance band, named at its

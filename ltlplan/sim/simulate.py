@@ -11,7 +11,7 @@ import numpy as np
 import shapely
 
 from ltlplan.control.controller import ControlLaw, answer_qp_requests, barriers
-from ltlplan.control.modes import HOLD, MODE_NAMES, NOMINAL, RELAXED
+from ltlplan.control.modes import HOLD, NOMINAL, RELAXED
 from ltlplan.control.qp import backend_names
 from ltlplan.control.records import PENDING
 from ltlplan.exceptions import InputError
@@ -27,7 +27,6 @@ from ltlplan.workspace import Workspace, as_workspace
 
 __all__ = [
     "MODE_BY_CLASS",
-    "MODE_NAMES",
     "SIM_SCHEMA",
     "FlightPlan",
     "Rollouts",
