@@ -46,19 +46,26 @@ def write_atomic(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
+def _folder_for(path: Path) -> Path:
+    """Return the folder a file ``path`` goes into; InputError when that folder is missing
+    or ``path`` itself is a folder."""
+    directory = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder; remove it or name a file")
+    if not directory.is_dir():
+        raise InputError(f"{path}: the folder {directory} does not exist")
+    return directory
+
+
 def check_output(path: str | Path, suffixes: tuple[str, ...] = ()) -> Path:
     """Return ``path`` after checking, before any work, that a file can be written there:
     its folder exists and takes a new file, it is not a folder, and its suffix is one of
     ``suffixes`` when given. Problems are an InputError naming the path."""
     path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
     if suffixes and path.suffix.lower() not in suffixes:
         raise InputError(f"{path}: unknown suffix '{path.suffix}'; use one of "
                          f"{', '.join(suffixes)}")
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder; name a file")
-    if not directory.is_dir():
-        raise InputError(f"{path}: the folder {directory} does not exist")
+    directory = _folder_for(path)
     try:
         fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=directory)
     except OSError as err:
@@ -102,11 +109,7 @@ class Staging:
     def path(self, final: str | Path) -> Path:
         """Return a temporary path beside ``final`` (same suffix) for a writer to fill."""
         final = Path(final)
-        directory = final.parent if str(final.parent) else Path(".")
-        if not directory.is_dir():
-            raise InputError(f"{final}: the folder {directory} does not exist")
-        if final.is_dir():
-            raise InputError(f"{final}: is a folder; remove it or write elsewhere")
+        directory = _folder_for(final)
         fd, tmp = tempfile.mkstemp(prefix=f".{final.stem}.", suffix=final.suffix, dir=directory)
         os.close(fd)
         self._pending.append((Path(tmp), final))

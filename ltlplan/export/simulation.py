@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ltlplan.control.modes import MODE_NAMES
 from ltlplan.exceptions import InputError
-from ltlplan.export.files import Staging, check_output_folder
+from ltlplan.export.files import Staging, check_output, check_output_folder
 from ltlplan.export.mission import MissionSpec, trajectory_geojson_text
 from ltlplan.geometry import labels_at
 from ltlplan.sim.dynamics import wrap_angle
@@ -68,9 +68,9 @@ def check_outputs(out_dir: str | Path, names: Sequence[str]) -> Path:
     """Check, before flying, that ``out_dir`` is or can be made a writable folder and that
     none of ``names`` in it is taken by a folder; return the folder."""
     out = check_output_folder(out_dir)
-    for name in names:
-        if (out / name).is_dir():
-            raise InputError(f"{out / name}: is a folder; remove it or write elsewhere")
+    if out.is_dir():
+        for name in names:
+            check_output(out / name)
     return out
 
 
