@@ -138,8 +138,9 @@ def _solve_each(x0, A, b, s, tight, tol, out, feasible):
 
 
 def _without_empty_rows(A: np.ndarray, b: np.ndarray, tol: float):
-    """Return (A, b) without the rows that constrain nothing (a zero row, or b = +inf), or
-    (None, None) when a zero row demands 0 <= b < 0.
+    """Return (A, b) without the rows that constrain nothing (a zero row, or b = +inf), each
+    row scaled to unit norm (the same half-space), or (None, None) when a zero row demands
+    0 <= b < 0.
 
     Clarabel stalls, or answers the next problem wrongly, on zero rows; duplicating a real
     row in their place stalls it too. Parameters must be finite.
@@ -147,7 +148,9 @@ def _without_empty_rows(A: np.ndarray, b: np.ndarray, tol: float):
     empty = (b == np.inf) | ~np.any(A, axis=1)
     if np.any(empty & (b < -max(tol, CERTIFY_FLOOR))):
         return None, None
-    return A[~empty], b[~empty]
+    # unit rows: a row scaled by 1e-3 once made Clarabel call a feasible QP infeasible
+    norms = np.linalg.norm(A[~empty], axis=1)
+    return A[~empty] / norms[:, None], b[~empty] / norms
 
 
 def target_feasible(x0: np.ndarray, A: np.ndarray, b: np.ndarray, s: np.ndarray,
