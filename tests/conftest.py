@@ -14,6 +14,18 @@ from pathlib import Path
 
 import pytest
 import yaml
+from hypothesis import HealthCheck, settings
+
+# One profile for every property test: derandomized, so a run is the same run on every machine
+# (a failure found once is found again), with no deadline (CI machines are shared and slow).
+settings.register_profile(
+    "ltlplan",
+    derandomize=True,
+    deadline=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+settings.load_profile("ltlplan")
 
 TESTS = Path(__file__).resolve().parent
 if str(TESTS) not in sys.path:

@@ -199,7 +199,7 @@ def sound_sites(draw, resolutions=RESOLUTIONS, cells_per_metre=None):
     """A site drawn on a 1 m lattice of quarters (towers, lines, disc, rect and polygon
     regions), scaled to cells of 0.1 m to 3 m: ``k`` cells per lattice metre, so that the
     shapes span a few cells at every resolution."""
-    res = draw(st.sampled_from(resolutions), label="resolution")
+    res = draw(st.sampled_from(resolutions))
     k = draw(st.sampled_from(cells_per_metre or (
         [4] if res <= 0.1 else [2, 4] if res <= 0.25 else [1, 2])))
     n, m = draw(st.integers(3, 7)), draw(st.integers(3, 7))
@@ -223,7 +223,7 @@ def sound_sites(draw, resolutions=RESOLUTIONS, cells_per_metre=None):
     # whole numbers of cells, whatever the rounding of the scaled bounds
     data["bounds"] = {"x": [xmin * unit, xmin * unit + n * k * res],
                       "y": [ymin * unit, ymin * unit + m * k * res]}
-    inflate = draw(st.sampled_from(["auto", "auto", 0.0, res / 2]), label="inflate")
+    inflate = draw(st.sampled_from(["auto", "auto", 0.0, res / 2]))
     data["grid"] = {"resolution": res, "connectivity": draw(st.sampled_from([4, 8])),
                     "inflate": inflate}
     data.update(origin=dict(ORIGIN), altitude=30.0)
@@ -247,7 +247,7 @@ def _formula(draw, data, templates):
 @settings(max_examples=100, **SETTINGS)
 @given(data=st.data())
 def test_random_feasible_plans_are_sound(data):
-    site = data.draw(sound_sites(), label="site")
+    site = data.draw(sound_sites())
     formula = _formula(data.draw, site, SAFE_TEMPLATES)
     assert spot.formula(formula).is_syntactic_stutter_invariant()
     try:
@@ -458,7 +458,7 @@ def conservative_cases(draw):
     small sites and walls of towers, and the scaled sites above on dyadic cells (several
     cells per shape, edges on cell edges); test_plan_oracle's templates with one polarity
     per AP."""
-    kind = draw(st.sampled_from(["scaled", "scaled", "walled", "small"]), label="kind")
+    kind = draw(st.sampled_from(["scaled", "scaled", "walled", "small"]))
     if kind == "scaled":
         data = draw(sound_sites(resolutions=(1.0, 0.5, 0.25), cells_per_metre=(2, 4)))
     elif kind == "walled":
@@ -467,11 +467,10 @@ def conservative_cases(draw):
         data = draw(workspaces(resolutions=(1.0, 0.5, 0.25)))
     data = copy.deepcopy(data)
     res = data["grid"]["resolution"]
-    inflate = draw(st.sampled_from(INFLATIONS), label="inflate")
+    inflate = draw(st.sampled_from(INFLATIONS))
     data["grid"] = {"resolution": res, "connectivity": data["grid"]["connectivity"],
                     "inflate": inflate, "min_resolution": res}
-    formula = draw(formulas(data, WALL_TEMPLATES if kind == "walled" else TEMPLATES),
-                   label="formula")
+    formula = draw(formulas(data, WALL_TEMPLATES if kind == "walled" else TEMPLATES))
     assume(_one_polarity(formula))
     site = oracle.read_site(data)
     try:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import ThreadPoolExecutor
-from typing import Self
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -24,6 +24,9 @@ from ltlplan.control.records import OK, PENDING, REQ_NONE, law_scratch
 from ltlplan.geometry.compiled import HOT_OPTIONS, JIT_OPTIONS, barriers_at, nearest_on_segments
 from ltlplan.sim.records import EV_NONE, EV_SENSED, EV_STUCK, EV_TARGET
 from ltlplan.sim.unicycle import em_step
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 #: Rollouts per task when a :class:`RolloutPool` spreads them over threads.
 CHUNK = 64
