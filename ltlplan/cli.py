@@ -296,9 +296,10 @@ def check(workspace, spec_file, formula, soft, noise_scale, max_memory, as_json)
 
 def _check_plan_outputs(ws, output, fmt, dot_file, plot_file):
     """Check every output location of ``plan`` before planning; return -o's format."""
-    from ltlplan.export.files import check_output
+    from ltlplan.export.files import check_distinct, check_output
     from ltlplan.export.formats import check_plan_file, plan_format
 
+    check_distinct({"-o": output, "--dot": dot_file, "--plot": plot_file})
     out_format = None
     if output:
         out_format = plan_format(output, fmt)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -46,12 +47,35 @@ def write_atomic(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
+def written_path(path: str | Path) -> Path:
+    """Return the file an output named ``path`` replaces: ``path`` itself, or the target of
+    a symlink (written through, so the link stays a link). InputError when that file exists
+    and is not a regular file: a device, FIFO or socket is never replaced by an output.
+
+    >>> written_path("plan.csv")
+    PosixPath('plan.csv')
+    """
+    path = Path(path)
+    target = Path(os.path.realpath(path)) if path.is_symlink() else path
+    try:
+        mode = target.stat().st_mode
+    except FileNotFoundError:
+        return target
+    except OSError as err:
+        raise InputError(f"{path}: cannot be written: {err.strerror}") from None
+    if stat.S_ISDIR(mode):
+        raise InputError(f"{path}: is a folder; remove it or name a file")
+    if not stat.S_ISREG(mode):
+        raise InputError(f"{path}: exists and is not a regular file (a device, FIFO or "
+                         "socket); name a file")
+    return target
+
+
 def _folder_for(path: Path) -> Path:
     """Return the folder a file ``path`` goes into; InputError when that folder is missing
-    or ``path`` itself is a folder."""
+    or ``path`` itself is a folder or another non-regular file."""
+    path = written_path(path)
     directory = path.parent if str(path.parent) else Path(".")
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder; remove it or name a file")
     if not directory.is_dir():
         raise InputError(f"{path}: the folder {directory} does not exist")
     return directory
@@ -73,6 +97,27 @@ def check_output(path: str | Path, suffixes: tuple[str, ...] = ()) -> Path:
     os.close(fd)
     os.unlink(probe)
     return path
+
+
+def check_distinct(outputs: dict[str, str | Path | None]) -> None:
+    """Refuse, before any work, two options that name the same file (one would silently
+    overwrite the other): an InputError naming both. ``outputs`` maps option to path; None
+    is an option not given.
+
+    >>> check_distinct({"-o": "m.csv", "--dot": "m.csv"})
+    Traceback (most recent call last):
+    ...
+    ltlplan.exceptions.InputError: m.csv: named by both -o and --dot; give each its own file
+    """
+    seen: dict[Path, str] = {}
+    for option, path in outputs.items():
+        if path is None:
+            continue
+        key = written_path(path).resolve()
+        if key in seen:
+            raise InputError(f"{path}: named by both {seen[key]} and {option}; give each its "
+                             "own file")
+        seen[key] = option
 
 
 def check_output_folder(folder: str | Path) -> Path:
@@ -108,7 +153,7 @@ class Staging:
 
     def path(self, final: str | Path) -> Path:
         """Return a temporary path beside ``final`` (same suffix) for a writer to fill."""
-        final = Path(final)
+        final = written_path(final)
         directory = _folder_for(final)
         fd, tmp = tempfile.mkstemp(prefix=f".{final.stem}.", suffix=final.suffix, dir=directory)
         os.close(fd)
