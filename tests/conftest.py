@@ -27,6 +27,19 @@ settings.register_profile(
 )
 settings.load_profile("ltlplan")
 
+
+def pytest_configure(config) -> None:
+    """Fill numba's disk cache once, in the controlling process, before any worker starts:
+    otherwise every xdist worker and every console-script subprocess that meets a cold cache
+    compiles the same kernels again (a minute of CPU each on a fresh clone)."""
+    if hasattr(config, "workerinput") or os.environ.get("LTLPLAN_NO_WARM_UP"):
+        return
+    from ltlplan import simulate
+    from ltlplan.synth.implicit import warm_up
+
+    warm_up()
+    simulate(TESTS.parent / "workspaces" / "paper_fig1.yaml", noise_scale=0)
+
 TESTS = Path(__file__).resolve().parent
 if str(TESTS) not in sys.path:
     sys.path.insert(0, str(TESTS))
