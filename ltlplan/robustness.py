@@ -22,15 +22,29 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-
-from scipy.stats import norm
+from statistics import NormalDist
 
 from ltlplan.workspace import AUTO, Workspace
 
-__all__ = ["horizon", "inflated", "inflation", "resolved", "rho", "rho_hard", "sigma_h"]
+__all__ = ["horizon", "inflated", "inflation", "resolved", "rho", "rho_hard", "sigma_h",
+           "upper_quantile"]
 
 #: Seconds added to three times the path's time at cruise speed (``t_max: auto``).
 T_MAX_SLACK = 30.0
+
+_STANDARD_NORMAL = NormalDist()
+
+
+def upper_quantile(p: float) -> float:
+    """Return z with P(N(0, 1) > z) = p, the standard normal's inverse survival function.
+
+    Written as -Phi^-1(p), not Phi^-1(1 - p): 1 - p rounds away a per-step chance of 1e-9.
+    (The stdlib's Wichura AS241 quantile; scipy.stats would cost 1.5 s of start-up.)
+
+    >>> round(upper_quantile(0.025), 6)
+    1.959964
+    """
+    return -_STANDARD_NORMAL.inv_cdf(p)
 
 
 def sigma_h(ws: Workspace, noise_scale: float = 1.0) -> float:
@@ -69,7 +83,7 @@ def _rho(ws: Workspace, risk: float, noise_scale: float) -> float:
     if s == 0.0:
         return 0.0
     per_step = risk * ws.controller.dt / max(horizon(ws), ws.controller.dt)
-    z = float(norm.isf(per_step))
+    z = upper_quantile(per_step)
     return z * s * math.sqrt(ws.controller.alpha / 2.0)
 
 

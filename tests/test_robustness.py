@@ -3,6 +3,7 @@ how the planner's inflation follows it."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -66,3 +67,39 @@ def test_inflated_site_keeps_the_targets_bare():
     a, b = grown.obstacles
     assert (a.radius, a.safety_radius) == (0.75, 1.25)
     assert (b.radius, b.safety_radius) == (0.5, 1.0)
+
+
+PROBABILITIES = sorted(np.geomspace(1e-300, 0.999, 400).tolist() + [0.5, 0.025, 1e-9])
+
+
+def test_upper_quantile_is_scipys_normal_isf():
+    """The stdlib quantile gives the numbers scipy.stats gave (the margin must not move)."""
+    for p in PROBABILITIES:
+        assert robustness.upper_quantile(p) == pytest.approx(norm.isf(p), rel=1e-12, abs=1e-12)
+
+
+def test_upper_quantile_inverts_the_normal_tail():
+    """P(N(0, 1) > z) = erfc(z / sqrt 2) / 2 returns p (relative 1e-12 down to p = 1e-20, where
+    the tail's slope z amplifies z's last bit), and z falls as p grows."""
+    zs = [robustness.upper_quantile(p) for p in PROBABILITIES]
+    assert all(a > b for a, b in itertools.pairwise(zs))
+    for p, z in zip(PROBABILITIES, zs):
+        if p >= 1e-20:
+            assert math.erfc(z / math.sqrt(2)) / 2 == pytest.approx(p, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["paper_fig1", "powerline", "substation", "patrol3"])
+def test_shipped_workspaces_keep_their_margins(name):
+    """rho and the inflation of the shipped sites, against the formula with scipy's quantile."""
+    from ltlplan.workspace import load_workspace
+
+    ws = load_workspace(f"workspaces/{name}.yaml")
+    c = ws.controller
+    for risk, got in ((c.risk, robustness.rho(ws)), (c.risk_hard, robustness.rho_hard(ws))):
+        if c.rho != "auto":
+            assert got == float(c.rho)
+            continue
+        per_step = risk * c.dt / max(robustness.horizon(ws), c.dt)
+        s = robustness.sigma_h(ws)
+        want = 0.0 if s == 0 else norm.isf(per_step) * s * math.sqrt(c.alpha / 2)
+        assert got == pytest.approx(want, rel=1e-12, abs=1e-15)
