@@ -17,7 +17,6 @@ from matplotlib.figure import Figure
 from ltlplan import robustness
 from ltlplan.export.files import Staging
 from ltlplan.paths.verify import lasso_path, split_waypoints
-from ltlplan.sim.simulate import clearances
 from ltlplan.workspace import Workspace
 
 #: The suffixes of an inspection corridor's end parts (``span1_start`` of ``span1``).
@@ -210,6 +209,9 @@ def save_plan(result, path: str | Path) -> Path:
 def save_timeseries(result, path: str | Path, k: int = 0) -> Path:
     """Save h_min, speed (against the cruise speed), omega, cross-track error and lambda of
     rollout ``k`` against time as a PNG."""
+    # only here: a module-level import would make ``plan --plot`` load numba and the loop
+    from ltlplan.sim.simulate import clearances
+
     rolls = result.rollouts
     n = int(rolls.steps[k])
     t = rolls.t[:n]

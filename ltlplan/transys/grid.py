@@ -7,7 +7,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from scipy import ndimage
 
 from ltlplan.geometry import (
     MASKED,
@@ -221,6 +220,8 @@ def mask_cuts(grid: GridTS, aps) -> list[str]:
     """
     if grid.kept is None:
         return []
+    from scipy import ndimage  # here: ndimage costs check a tenth of a second at start-up
+
     eight = any(di and dj for di, dj, _ in grid.moves)
     parts, _ = ndimage.label(grid.kept.reshape(grid.ny, grid.nx),
                              structure=np.ones((3, 3)) if eight else None)
