@@ -430,30 +430,15 @@ def plan(ctx, workspace, spec_file, formula, soft, alpha, output, fmt, laps, end
 
 
 def _kernels_cached() -> bool:
-    """True when numba's cache holds the closed loop's kernels for their current sources
-    (else importing them compiles, ~30 s, once). numba stamps each cache index with its
-    source (the file's SHA-256 since numba 0.68); a cache that cannot be read counts as
-    missing, which only costs a needless message."""
-    import hashlib
-    import pickle
+    """True when numba's cache, wherever numba keeps it (the package's ``__pycache__``, or
+    the user cache folder for a read-only install), holds the closed loop's kernels for
+    their current sources (else importing them compiles, ~30 s, once)."""
     from pathlib import Path
 
+    from ltlplan.geometry.jitcache import is_cached
+
     package = Path(__file__).parent
-    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
-    for module in ("control/kernels.py", "sim/rollout.py"):
-        source = package / module
-        digest = hashlib.sha256(source.read_bytes()).digest()
-        stamps = set()
-        for index in (source.parent / "__pycache__").glob(f"{source.stem}.*.{tag}.nbi"):
-            try:
-                with open(index, "rb") as fh:
-                    pickle.load(fh)  # numba's version
-                    stamps.add(pickle.loads(fh.read())[0])
-            except Exception:  # noqa: BLE001, S112 - our own cache files, only a hint
-                continue
-        if digest not in stamps:
-            return False
-    return True
+    return all(is_cached(package / module) for module in ("control/kernels.py", "sim/rollout.py"))
 
 
 @contextmanager

@@ -16,6 +16,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ltlplan.geometry.jitcache import announce
 from ltlplan.geometry.shapes import KIND_DISC, KIND_POLYGON, KIND_PYTHON, KIND_RECT
 
 __all__ = [
@@ -26,8 +27,9 @@ __all__ = [
 
 #: Options of every compiled function of the project. error_model="numpy": divisions by zero
 #: give inf/NaN instead of raising; no fastmath, so that IEEE semantics (NaN comparisons, no
-#: reassociation) are those of the numpy formulas.
-JIT_OPTIONS = {"cache": True, "error_model": "numpy"}
+#: reassociation) are those of the numpy formulas. Cached where numba can write (a read-only
+#: install: the user cache folder, said once), else not at all.
+JIT_OPTIONS = {"cache": announce() is not None, "error_model": "numpy"}
 #: Options of the functions called at every step of the loop, which allocate nothing: they
 #: are compiled without reference counting. With it, every call increfs and decrefs each
 #: array argument (and each array taken from a record) atomically, which doubled the cost
