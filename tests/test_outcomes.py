@@ -12,11 +12,15 @@ import pytest
 import shapely
 import spot
 from click.testing import CliRunner
+from hypothesis import event, given, settings
+from hypothesis import strategies as st
+from ltl_words import APS as WORD_APS
+from ltl_words import formulas, letters
 
 from ltlplan.cli import main
 from ltlplan.control.modes import M_HOLD, M_NOMINAL
-from ltlplan.sim.outcomes import MIN_PROGRESS, OUTCOMES, run_outcome, stuck_index
-from ltlplan.sim.trace import collapse
+from ltlplan.sim.outcomes import MIN_PROGRESS, OUTCOMES, bad_prefix, run_outcome, stuck_index
+from ltlplan.spec.automaton import buchi, collapse
 from ltlplan.workspace import workspace_from_dict
 
 PAPER = "workspaces/paper_fig1.yaml"
@@ -187,6 +191,26 @@ def test_the_blamed_letter_is_the_first_bad_prefix_by_spot(ws, seed):
         assert named and named <= changed
     else:
         assert not spot_bad(formula, word, aps)
+
+
+@settings(max_examples=100)
+@given(formulas, st.lists(letters, max_size=6))
+def test_bad_prefix_is_where_spot_first_finds_no_continuation(text, flown):
+    """On random formulas and flown samples (repeats included), the bad prefix is the first
+    sample after which Spot finds no continuation of the collapsed word; None when every
+    prefix can go on (or when nothing can: an unsatisfiable formula blames no flight)."""
+    relevant = [lt & frozenset(buchi(text).aps) for lt in flown]
+    opens = [i for i, lt in enumerate(relevant) if i == 0 or lt != relevant[i - 1]]
+    word = collapse(relevant)
+    first_bad = next((k for k in range(len(word) + 1) if spot_bad(text, word[:k], WORD_APS)),
+                     None)
+    got = bad_prefix(text, flown)
+    event(f"bad prefix: {first_bad is not None and first_bad > 0}")
+    if first_bad in (None, 0):
+        assert got is None
+    else:
+        assert got is not None and got[0] in ("violated", "left_region")
+        assert got[2] == opens[first_bad - 1]
 
 
 # ---------------------------------------------------------------- precedence

@@ -8,7 +8,6 @@ import csv
 import io
 import json
 import math
-import random
 from pathlib import Path
 
 import numpy as np
@@ -18,11 +17,8 @@ import yaml
 from click.testing import CliRunner
 
 from ltlplan.cli import main
-from ltlplan.paths.verify import word_accepted
 from ltlplan.planning import check, plan
-from ltlplan.planning.replan import flown_states, resumed
 from ltlplan.robustness import inflation
-from ltlplan.spec.automaton import buchi
 from ltlplan.workspace import load_workspace
 
 TOWER = "workspaces/unknown/unknown_tower.yaml"
@@ -152,29 +148,6 @@ def test_sensor_range_too_short_is_an_input_error(tmp_path):
                                     "--no-plots", "--noise-scale", "0"])
     assert res.exit_code == 2 and "vehicle.sensor_range" in res.output
     assert not (tmp_path / "o" / "trajectory.csv").exists()
-
-
-FORMULAS = ["G !a & F b", "F (a & F b)", "G F a & G F b", "a U b", "G (a -> F b)",
-            "F G !a", "!b U (a & F b)"]  # stutter-invariant: the flown word is collapsed
-
-
-@pytest.mark.parametrize("formula", FORMULAS)
-def test_resumed_automaton_accepts_the_continuations_of_the_flown_word(formula):
-    """resumed(aut, flown_states(u + [v0])) accepts v exactly when Spot accepts u . v, for
-    random letter words u (flown) and lassos v (the continuation, starting at the current
-    letter v0)."""
-    aut = buchi(formula)
-    aps = ["a", "b"]
-    rng = random.Random(14)
-    letters = [frozenset(s) for s in ([], ["a"], ["b"], ["a", "b"])]
-    for _ in range(25):
-        u = [rng.choice(letters) for _ in range(rng.randint(0, 4))]
-        v = [rng.choice(letters) for _ in range(rng.randint(1, 3))]
-        cycle = [rng.choice(letters) for _ in range(rng.randint(1, 3))]
-        states = flown_states(aut, u + v[:1])
-        expect = word_accepted(formula, u + v, cycle, aps)
-        got = bool(states) and word_accepted(resumed(aut, states), v, cycle, aps)
-        assert got == expect, (u, v, cycle)
 
 
 def test_sensed_obstacle_off_the_path_does_not_replan(tmp_path):

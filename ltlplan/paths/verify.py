@@ -27,13 +27,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from ltlplan.geometry import OBS, Disc, Obstacle, PolygonObstacle, Rect
 from ltlplan.interfaces import spot as spot_tool
@@ -496,14 +494,6 @@ def path_letters(ws: Workspace, points, closed: bool = False, relaxed: bool = Fa
     return [letter for letter, _ in letter_runs(ws, points, closed, relaxed, inflate)]
 
 
-def _collapse(letters: Iterable[Letter]) -> list[Letter]:
-    out: list[Letter] = []
-    for letter in letters:
-        if not out or out[-1] != letter:
-            out.append(letter)
-    return out
-
-
 def lasso_letters(ws: Workspace, start, prefix, suffix, relaxed: bool = False,
                   inflate: float = 0.0) -> tuple[list[Letter], list[Letter]]:
     """Return the lasso word ``(prefix letters, cycle letters)`` of the path that flies from
@@ -747,47 +737,15 @@ def margin_entries(ws: Workspace, points, closed: bool = False) -> list[MarginEn
 # ================================================================ the verdict
 
 
-def _automaton_accepts(aut: Automaton, prefix: Sequence[Letter], cycle: Sequence[Letter]
-                       ) -> bool:
-    """Return True when the state-based Büchi automaton accepts ``prefix (cycle)^omega``:
-    some run from the initial state reaches a cycle of (state, position) pairs through an
-    accepting state."""
-    word = list(prefix) + list(cycle)
-    n_pos = len(word)
-    succ = np.arange(1, n_pos + 1)
-    succ[-1] = len(prefix)
-    enabled = aut.enabled(word)  # edges x positions
-    edge_k, pos = np.nonzero(enabled)
-    src = np.array([aut.edges[k][0] for k in edge_k], dtype=np.int64) * n_pos + pos
-    dst = np.array([aut.edges[k][1] for k in edge_k], dtype=np.int64) * n_pos + succ[pos]
-    size = aut.num_states * n_pos
-    graph = coo_matrix((np.ones(len(src)), (src, dst)), shape=(size, size)).tocsr()
-    reach = np.zeros(size, dtype=bool)
-    frontier = [aut.initial * n_pos]
-    reach[frontier] = True
-    while frontier:
-        nxt = np.unique(graph[frontier].indices)
-        nxt = nxt[~reach[nxt]]
-        reach[nxt] = True
-        frontier = nxt.tolist()
-    _, comp = connected_components(graph, directed=True, connection="strong")
-    sizes = np.bincount(comp, minlength=size)
-    loops = np.zeros(size, dtype=bool)
-    loops[src[src == dst]] = True
-    accepting = np.repeat(np.asarray(aut.accepting, dtype=bool), n_pos)
-    # an accepting node on a cycle: in a strongly connected part of 2+ nodes, or a self-loop
-    return bool((reach & accepting & ((sizes[comp] > 1) | loops)).any())
-
-
 def word_accepted(automaton_or_formula, prefix: Sequence[Letter], cycle: Sequence[Letter],
                   aps: Sequence[str]) -> bool:
     """Return True when the lasso word ``prefix (cycle)^omega`` satisfies the mission.
 
     ``automaton_or_formula`` is what a planner holds: an :class:`~ltlplan.spec.automaton.
-    Automaton` (judged on its plain data), or a formula, given as text, as a Spot formula, or
-    as anything with a ``formula`` attribute (a ``Spec``, a plan result), judged by a fresh
-    Spot automaton with every AP the formula reads spelled in every letter (negated where
-    absent: a letter never means "anything"). ``aps`` are the site's APs.
+    Automaton` (judged by its :meth:`~ltlplan.spec.automaton.Automaton.accepts`), or a
+    formula, given as text, as a Spot formula, or as anything with a ``formula`` attribute
+    (a ``Spec``, a plan result), judged by a fresh Spot automaton with every AP the formula
+    reads spelled in every letter (negated where absent: a letter never means "anything"). ``aps`` are the site's APs.
 
     >>> word_accepted("G !obs & F goal", [frozenset()], [frozenset({"goal"})], ["goal", "obs"])
     True
@@ -798,7 +756,7 @@ def word_accepted(automaton_or_formula, prefix: Sequence[Letter], cycle: Sequenc
     while not isinstance(target, (str, Automaton)) and hasattr(target, "formula"):
         target = target.formula
     if isinstance(target, Automaton):
-        return _automaton_accepts(target, prefix, cycle)
+        return target.accepts(prefix, cycle)
     if isinstance(target, str):
         target = spot_tool.parse_formula(target)
     # every AP the formula reads is spelled in every letter; the others cannot change the

@@ -5,7 +5,7 @@ automaton state the word flown so far can have reached (the automaton is nondete
 and the flown word is not the planned one), on the same product it was planned on: the grid
 keeps its labels, only the cells the new obstacles touch are relabelled, and the compiled
 implicit search (:mod:`ltlplan.synth.implicit`) runs from one extra automaton state whose
-edges are those of every state reached (:func:`resumed`). Its lasso is verified, like every
+edges are those of every state reached (``Automaton.resumed``). Its lasso is verified, like every
 plan, against the site in continuous space, from the vehicle's position, by the resumed
 automaton: the word flown so far followed by the new path's word is accepted.
 
@@ -31,58 +31,9 @@ from ltlplan.synth.implicit import optimal_lasso_implicit
 from ltlplan.transys.grid import GridTS, build_grid, cell_of
 from ltlplan.workspace import Workspace
 
-__all__ = ["Replan", "ReplanSite", "flown_states", "replan", "replan_site", "resumed"]
+__all__ = ["Replan", "ReplanSite", "replan", "replan_site"]
 
 Letter = Sequence[str]
-
-
-def _step(aut: Automaton, states: frozenset[int], letter: frozenset[str]) -> frozenset[int]:
-    out = set()
-    for (src, dst), cubes in zip(aut.edges, aut.guards):
-        if src in states and any(must <= letter and not (must_not & letter)
-                                 for must, must_not in cubes):
-            out.add(dst)
-    return frozenset(out)
-
-
-def flown_states(aut: Automaton, letters: Sequence[Letter]) -> frozenset[int]:
-    """Return the automaton states some run can be in after reading the flown ``letters``
-    (collapsed) except the last: the states from which the current letter (the one at the
-    vehicle's position) is read next, as a product state (cell, q) reads its cell's label.
-
-    >>> aut = buchi("F a & F b")
-    >>> len(flown_states(aut, [(), ("a",), ()])) >= 1
-    True
-    """
-    word: list[frozenset[str]] = []
-    for raw in letters:
-        cur = frozenset(raw)
-        if not word or word[-1] != cur:
-            word.append(cur)
-    states = frozenset({aut.initial})
-    for letter in word[:-1]:
-        states = _step(aut, states, letter)
-    return states
-
-
-def resumed(aut: Automaton, states: frozenset[int]) -> Automaton:
-    """Return ``aut`` with a new initial state (numbered ``aut.num_states``, not accepting)
-    whose edges are those leaving each of ``states``: its runs are the runs of ``aut`` from
-    any of them.
-
-    >>> aut = buchi("G !obs & F goal")
-    >>> r = resumed(aut, frozenset({0, 1}))
-    >>> r.num_states, r.initial, r.accepting[-1]
-    (3, 2, False)
-    """
-    new = aut.num_states
-    edges, guards = list(aut.edges), list(aut.guards)
-    for (src, dst), cubes in zip(aut.edges, aut.guards):
-        if src in states:
-            edges.append((new, dst))
-            guards.append(cubes)
-    return Automaton(num_states=new + 1, initial=new, accepting=(*aut.accepting, False),
-                     aps=aut.aps, edges=tuple(edges), guards=tuple(guards))
 
 
 @dataclass(frozen=True)
@@ -213,10 +164,10 @@ def replan(site: ReplanSite, obstacles: Sequence, pose, letters: Sequence[Letter
     ws = replace(site.bare, obstacles=tuple(obstacles), resolution=site.resolution,
                  start=tuple(float(v) for v in pose),
                  regions=site.bare.regions if regions is None else tuple(regions))
-    states = flown_states(site.automaton, letters)
+    states = site.automaton.flown_states(letters)
     if not states:
         return Replan(INFEASIBLE, "the word flown so far has no accepting continuation")
-    aut = resumed(site.automaton, states)
+    aut = site.automaton.resumed(states)
     modes = [True] if relaxed_only else [False, True]
     if not any(o.relaxable and o.radius < o.safety_radius for o in ws.obstacles):
         modes = [m for m in modes if not m]

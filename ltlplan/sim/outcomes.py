@@ -117,37 +117,10 @@ def unsafe_detail(ws: Workspace, t: np.ndarray, xy: np.ndarray, relaxed: bool) -
 
 
 @lru_cache(maxsize=32)
-def _monitor(text: str) -> tuple[Automaton, frozenset[int]]:
-    """The formula's automaton and its live states: those from which some run still accepts
-    (an accepting state on a cycle is reachable)."""
-    aut = buchi(text)
-    succ: dict[int, set[int]] = {s: set() for s in range(aut.num_states)}
-    for (src, dst), cubes in zip(aut.edges, aut.guards):
-        if cubes:
-            succ[src].add(dst)
-
-    def reach(start: set[int]) -> set[int]:
-        seen, todo = set(start), list(start)
-        while todo:
-            for nxt in succ[todo.pop()] - seen:
-                seen.add(nxt)
-                todo.append(nxt)
-        return seen
-
-    looping = {a for a in aut.accepting_states.tolist() if a in reach(succ[a])}
-    live = frozenset(s for s in range(aut.num_states) if reach({s}) & looping)
-    return aut, live
-
-
-def _step(aut: Automaton, live: frozenset[int], states: frozenset[int],
-          letter: frozenset[str]) -> frozenset[int]:
-    """The live states after reading ``letter`` from ``states``."""
-    out = set()
-    for (src, dst), cubes in zip(aut.edges, aut.guards):
-        if src in states and dst in live and any(
-                must <= letter and not (must_not & letter) for must, must_not in cubes):
-            out.add(dst)
-    return frozenset(out)
+def _automaton(text: str) -> Automaton:
+    """The formula's automaton, once per formula however many runs are judged (its live
+    states are computed once with it)."""
+    return buchi(text)
 
 
 def bad_prefix(formula, letters: Sequence[Sequence[str]]) -> tuple[str, list[str], int] | None:
@@ -163,9 +136,9 @@ def bad_prefix(formula, letters: Sequence[Sequence[str]]) -> tuple[str, list[str
     >>> bad_prefix("F b", [(), ("x",)]) is None
     True
     """
-    aut, live = _monitor(str(formula))
+    aut = _automaton(str(formula))
     relevant = frozenset(aut.aps)
-    states = frozenset({aut.initial}) & live
+    states = frozenset({aut.initial}) & aut.live
     if not states:  # an unsatisfiable formula: nothing the flight did is to blame
         return None
     prev: frozenset[str] | None = None
@@ -173,22 +146,22 @@ def bad_prefix(formula, letters: Sequence[Sequence[str]]) -> tuple[str, list[str
         cur = frozenset(raw) & relevant
         if cur == prev:
             continue  # the word is judged collapsed, as the verdict reads it
-        after = _step(aut, live, states, cur)
+        after = aut.step(states, cur) & aut.live  # only states that can still accept
         if not after:
-            name, aps = _blame(aut, live, states, prev or frozenset(), cur)
+            name, aps = _blame(aut, states, prev or frozenset(), cur)
             return name, aps, i
         states, prev = after, cur
     return None
 
 
-def _blame(aut: Automaton, live: frozenset[int], states: frozenset[int],
-           prev: frozenset[str], cur: frozenset[str]) -> tuple[str, list[str]]:
+def _blame(aut: Automaton, states: frozenset[int], prev: frozenset[str],
+           cur: frozenset[str]) -> tuple[str, list[str]]:
     """Which change from ``prev`` to ``cur`` made the word unsatisfiable: an entry when
     undoing the entries alone (or one of them) rescues it, else a departure."""
     entered, left = cur - prev, prev - cur
 
     def ok(letter: frozenset[str]) -> bool:
-        return bool(_step(aut, live, states, letter))
+        return bool(aut.step(states, letter) & aut.live)
 
     entries = [ap for ap in sorted(entered) if ok(cur - {ap})]
     departures = [ap for ap in sorted(left) if ok(cur | {ap})]

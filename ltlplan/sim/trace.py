@@ -5,19 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from ltlplan.interfaces import spot as spot_tool
-
-
-def collapse(letters: Sequence[tuple[str, ...]]) -> list[tuple[str, ...]]:
-    """Return the letters with consecutive repeats merged.
-
-    >>> collapse([(), (), ("a",), ("a",), ()])
-    [(), ('a',), ()]
-    """
-    out: list[tuple[str, ...]] = []
-    for letter in letters:
-        if not out or out[-1] != letter:
-            out.append(letter)
-    return out
+from ltlplan.spec.automaton import collapse
 
 
 def trajectory_lasso(
