@@ -994,14 +994,20 @@ def _holds_np(shape, x, y, relaxed: bool):
         return ((x >= shape.min[0]) & (x <= shape.max[0])
                 & (y >= shape.min[1]) & (y <= shape.max[1]))
     if isinstance(shape, PolygonRegion):
+        # boundary inclusive, as PolygonRegion.contains and the disc and rectangle above: a
+        # path that hovers on an edge stays there forever, which is not of measure 0
         inside = np.zeros(len(x), dtype=bool)
+        on_edge = np.zeros(len(x), dtype=bool)
         pts = shape.points
         for (ax, ay), (bx, by) in zip(pts, pts[1:] + pts[:1]):
+            on_edge |= (((bx - ax) * (y - ay) - (by - ay) * (x - ax) == 0)
+                        & (np.minimum(ax, bx) <= x) & (x <= np.maximum(ax, bx))
+                        & (np.minimum(ay, by) <= y) & (y <= np.maximum(ay, by)))
             if ay == by:
                 continue
             cross = ((ay > y) != (by > y)) & (x < ax + (y - ay) * (bx - ax) / (by - ay))
             inside ^= cross
-        return inside
+        return inside | on_edge
     if isinstance(shape, CorridorRegion):
         reach = shape.standoff + shape.width / 2 + 1.0
         xs = [p[0] for p in shape.line]
