@@ -10,7 +10,8 @@ import pytest
 import shapely
 
 from ltlplan.geometry import Corridor
-from ltlplan.paths.follow import margin_depths, polyline, tracked_path
+from ltlplan.paths.follow import margin_depths, tracked_path
+from ltlplan.paths.lasso import LassoPath
 from ltlplan.paths.verify import verify_lasso
 from ltlplan.planning import plan
 from ltlplan.robustness import inflation
@@ -29,11 +30,12 @@ def planned(request):
 
 
 def test_polyline_flies_the_suffix_laps_times_and_closes_it():
-    pts, lap = polyline((0.0, 0.0), [(1.0, 0.0)], [(2.0, 0.0), (2.0, 1.0), (3.0, 1.0)], 3)
+    pts, lap = LassoPath((0.0, 0.0), ((1.0, 0.0),), ((2.0, 0.0), (2.0, 1.0), (3.0, 1.0)),
+                         3).polyline()
     assert pts[0].tolist() == [0.0, 0.0] and pts[-1].tolist() == [2.0, 0.0]
     assert len(pts) == 2 + 3 * 3 + 1
     assert pts[lap].tolist() == [2.0, 0.0] and lap == len(pts) - 4
-    one, none = polyline((0.0, 0.0), [(1.0, 0.0)], [(2.0, 0.0)], 5)
+    one, none = LassoPath((0.0, 0.0), ((1.0, 0.0),), ((2.0, 0.0),), 5).polyline()
     assert one.tolist() == [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]] and none is None
 
 

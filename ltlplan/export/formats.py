@@ -9,7 +9,7 @@ a new format is its render function and one row here.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ltlplan.exceptions import InputError, LtlplanError
@@ -149,15 +149,7 @@ def write_mission(path: str | Path, fmt: str, job: MissionJob,
 def mission_path(result: PlanResult, ending: Ending | None = None) -> list[tuple[float, float]]:
     """Return the mission's flight path in local metres: home, the waypoints, back to the
     first suffix waypoint when the suffix is a loop, then the way home of ``ending``."""
-    ws = result.workspace
-    wps = result.waypoints
-    path = [tuple(map(float, ws.start[:2]))] + [(w.x, w.y) for w in wps]
-    suffix = [(w.x, w.y) for w in wps if w.phase == "suffix"]
-    if len(set(suffix)) > 1:
-        path.append(suffix[0])
-    if ending is not None and ending.kind == "rtl":
-        path += list(ending.waypoints)
-    return path
+    return replace(result.path, home=ending.path.home if ending is not None else ()).vertices()
 
 
 def margin_entries(result: PlanResult, ending: Ending | None = None) -> list[dict]:

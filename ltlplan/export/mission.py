@@ -40,13 +40,14 @@ import math
 import re
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from ltlplan.exceptions import InputError
 from ltlplan.export.files import dumps
 from ltlplan.export.geo import LATLON_DECIMALS, latlon, latlon_many
 from ltlplan.geometry import Obstacle
+from ltlplan.paths.lasso import LassoPath
 from ltlplan.paths.waypoints import Waypoint
 from ltlplan.workspace import Origin
 
@@ -178,21 +179,10 @@ def require_origin(spec: MissionSpec | None, fmt: str | None, source: str = "") 
     return spec.origin
 
 
-def _split(waypoints: Sequence[Waypoint]) -> tuple[list[Waypoint], list[Waypoint]]:
+def _path(waypoints: Sequence[Waypoint]) -> LassoPath:
     if not waypoints:
         raise ValueError("a mission needs at least one waypoint")
-    prefix = [w for w in waypoints if w.phase == "prefix"]
-    suffix = [w for w in waypoints if w.phase == "suffix"]
-    if len(prefix) + len(suffix) != len(waypoints):
-        bad = sorted({w.phase for w in waypoints} - {"prefix", "suffix"})
-        raise ValueError(f"waypoint phase must be 'prefix' or 'suffix', got {bad}")
-    if list(waypoints) != prefix + suffix:
-        raise ValueError("the prefix waypoints must all come before the suffix waypoints")
-    return prefix, suffix
-
-
-def _recurrent(suffix: Sequence[Waypoint]) -> bool:
-    return len({(w.x, w.y) for w in suffix}) > 1
+    return LassoPath.of(waypoints)
 
 
 def mission_items(
@@ -216,9 +206,9 @@ def mission_items(
     ['home', 'takeoff', 'speed', 'waypoint', 'waypoint', 'rtl']
     """
     origin = require_origin(spec, None)
-    _, suffix = _split(waypoints)
+    path = _path(waypoints)
     kind = spec.end if ending is None else ending.kind
-    way = tuple(ending.waypoints) if ending is not None and kind == "rtl" else ()
+    way = ending.path.home if ending is not None else ()
 
     alt = spec.altitude
     at = (0.0, spec.acceptance, 0.0, NAN)  # no hold, the tube as acceptance radius, no yaw
@@ -234,13 +224,11 @@ def mission_items(
         items.append(MissionItem(CMD_DO_CHANGE_SPEED, FRAME_MISSION,
                                  (SPEED_TYPE_GROUND, spec.cruise_speed, -1.0, 0.0),
                                  role="speed"))
-    first_suffix_seq = None
-    for k, (w, (lat, lon)) in enumerate(zip(waypoints, coords, strict=False)):
-        if w.phase == "suffix" and first_suffix_seq is None:
-            first_suffix_seq = len(items)
+    first_suffix_seq = len(items) + len(path.prefix)
+    for k, (lat, lon) in enumerate(coords[:len(waypoints)]):
         items.append(MissionItem(CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT, at,
                                  lat, lon, alt, role="waypoint", waypoint=k))
-    if _recurrent(suffix) and spec.laps > 1:
+    if path.recurs and spec.laps > 1:
         items.append(MissionItem(CMD_DO_JUMP, FRAME_MISSION,
                                  (float(first_suffix_seq), float(spec.laps - 1), 0.0, 0.0),
                                  role="jump"))
@@ -391,11 +379,7 @@ def wpl_text(items: Sequence[MissionItem], spec: MissionSpec) -> str:
 
 
 def _default_path(waypoints: Sequence[Waypoint], spec: MissionSpec) -> list[tuple[float, float]]:
-    _, suffix = _split(waypoints)
-    path = [spec.home_xy] + [(w.x, w.y) for w in waypoints]
-    if _recurrent(suffix):
-        path.append((suffix[0].x, suffix[0].y))
-    return path
+    return replace(_path(waypoints), start=spec.home_xy).vertices()
 
 
 def _dedupe(points) -> list[tuple[float, float]]:
@@ -412,7 +396,7 @@ def _dedupe(points) -> list[tuple[float, float]]:
 def _features(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy, fmt: str):
     """Return (home, [(waypoint, lat, lon)], path [(lat, lon)]) for the map formats."""
     origin = require_origin(spec, fmt)
-    _split(waypoints)
+    _path(waypoints)
     home = latlon(*spec.home_xy, origin)
     coords = latlon_many([(w.x, w.y) for w in waypoints], origin)
     path = _dedupe(_default_path(waypoints, spec) if path_xy is None else path_xy)
@@ -425,8 +409,7 @@ def _margin_text(margins: Sequence[dict]) -> str:
 
 
 def _ending_points(waypoints: Sequence[Waypoint], ending) -> list[tuple[float, float]]:
-    last = (float(waypoints[-1].x), float(waypoints[-1].y))
-    return [last, *ending.waypoints] if ending.kind == "rtl" and ending.waypoints else [last]
+    return [(float(waypoints[-1].x), float(waypoints[-1].y)), *ending.path.home]
 
 
 def geojson_text(

@@ -10,8 +10,8 @@ verified as a lasso (:func:`ltlplan.paths.verify.verify_lasso`: its exact label 
 Spot, its clearance) and kept only when it is as good as the plan's own path; otherwise the
 corridor moves alone are tried, then the plan's waypoints as they are.
 
-:func:`tracked_path` builds it from plain waypoints (anything with ``x``, ``y``, ``labels``
-and ``phase``); it never asks the planner.
+:func:`tracked_path` builds it from a plan's or a replan's path value
+(:class:`~ltlplan.paths.lasso.Planned`); it never asks the planner.
 """
 
 from __future__ import annotations
@@ -27,14 +27,11 @@ from shapely.ops import substring
 
 from ltlplan import robustness
 from ltlplan.geometry import Corridor, labels_at
+from ltlplan.paths.lasso import LassoPath, Planned, dedupe
+from ltlplan.paths.verify import Verification, margin_entries, verify_lasso
 from ltlplan.workspace import Workspace
 
-try:  # the sound-paths verification (issue 8), when it is there
-    from ltlplan.paths import verify as _verify_module
-except ImportError:  # pragma: no cover - until it lands
-    _verify_module = None
-
-__all__ = ["TrackedPath", "lasso_points", "margin_depths", "polyline", "tracked_path"]
+__all__ = ["TrackedPath", "margin_depths", "tracked_path"]
 
 Point2 = tuple[float, float]
 
@@ -67,61 +64,17 @@ class TrackedPath:
         return float(self.s[-1])
 
 
-def _dedupe(points: Sequence[Point2], marks: Sequence[int] = ()) -> tuple[list[Point2],
-                                                                            list[int]]:
-    """Drop consecutive repeats; return the points and where each index of ``marks`` went."""
-    out: list[Point2] = []
-    where: dict[int, int] = {}
-    for i, p in enumerate(points):
-        p = (float(p[0]), float(p[1]))
-        if not out or out[-1] != p:
-            out.append(p)
-        where[i] = len(out) - 1
-    return out, [where[m] for m in marks]
-
-
-def lasso_points(waypoints) -> tuple[list[Point2], list[Point2]]:
-    """Return the waypoints as (prefix points, suffix points), consecutive repeats dropped."""
-    prefix = [(w.x, w.y) for w in waypoints if w.phase == "prefix"]
-    suffix = [(w.x, w.y) for w in waypoints if w.phase == "suffix"]
-    return _dedupe(prefix)[0], _dedupe(suffix)[0]
-
-
-def polyline(start: Point2, prefix: Sequence[Point2], suffix: Sequence[Point2], laps: int
-             ) -> tuple[np.ndarray, int | None]:
-    """Return the flown polyline of a lasso and the vertex opening its last lap: start,
-    prefix, then a suffix of several points ``laps`` times and back to its first point (a
-    suffix of one point is hovering there: no lap).
-
-    >>> pts, lap = polyline((0, 0), [(1, 0)], [(2, 0), (2, 1)], 2)
-    >>> pts.tolist(), lap
-    ([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [2.0, 0.0], [2.0, 1.0], [2.0, 0.0]], 4)
-    """
-    head = [tuple(start[:2]), *prefix]
-    suffix = list(suffix)
-    recurrent = len(set(suffix)) > 1
-    if not suffix:
-        seq, lap = head, None
-    elif recurrent:
-        lap = len(head) + (laps - 1) * len(suffix)
-        seq = head + suffix * laps + [suffix[0]]
-    else:
-        seq, lap = head + suffix[:1], None
-    pts, marks = _dedupe(seq, [] if lap is None else [lap])
-    return np.asarray(pts, dtype=float).reshape(-1, 2), (marks[0] if marks else None)
-
-
 def _arc_lengths(points: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
 
 
-def _build(ws: Workspace, start, prefix, suffix, laps: int, relaxed: bool, smoothed: bool,
+def _build(ws: Workspace, lasso: LassoPath, relaxed: bool, smoothed: bool,
            verified: bool | None) -> TrackedPath:
-    pts, lap = polyline(start, prefix, suffix, laps)
+    pts, lap = lasso.polyline()
     s = _arc_lengths(pts)
-    labels = tuple(labels_at(ws.obstacles, ws.regions, pts, relaxed=relaxed))
-    return TrackedPath(pts, s, labels, None if lap is None else float(s[lap]), laps,
-                       tuple(prefix), tuple(suffix), smoothed, verified)
+    labels = tuple(lasso.labels(ws, relaxed))
+    return TrackedPath(pts, s, labels, None if lap is None else float(s[lap]), lasso.laps,
+                       lasso.prefix, lasso.cycle, smoothed, verified)
 
 
 #: Corners turning more than this (radians) are not rounded: the vehicle stops and turns
@@ -176,7 +129,7 @@ def _midline_run(region, pts: Sequence[Point2], min_turn: float) -> list[Point2]
         out.extend(tuple(map(float, q)) for q in shapely.get_coordinates(substring(line, a, b)))
     if len(keys) == 1:
         out.append(tuple(map(float, shapely.get_coordinates(line.interpolate(keys[0]))[0])))
-    return _dedupe(out)[0]
+    return dedupe(out)[0]
 
 
 def _onto_midlines(ws: Workspace, pts: Sequence[Point2], labels: Sequence[frozenset[str]]
@@ -196,7 +149,7 @@ def _onto_midlines(ws: Workspace, pts: Sequence[Point2], labels: Sequence[frozen
         else:
             out.extend(_midline_run(region, pts[i:j + 1], ws.resolution))
         i = j + 1
-    return _dedupe(out)[0]
+    return dedupe(out)[0]
 
 
 class _Corners:
@@ -263,7 +216,7 @@ class _Corners:
             arc = self.arc(pts[k - 1], pts[k], pts[k + 1])
             out.extend(arc if arc is not None else [pts[k]])
         out.append(pts[-1])
-        return _dedupe(out)[0]
+        return dedupe(out)[0]
 
 
 def _loop_form(prefix: list[Point2], suffix: list[Point2], labels: dict, ws: Workspace
@@ -279,13 +232,12 @@ def _loop_form(prefix: list[Point2], suffix: list[Point2], labels: dict, ws: Wor
     return prefix + [loop[0]], [mid, *loop[1:], loop[0]]
 
 
-def _smoothed(ws: Workspace, start: Point2, prefix: list[Point2], suffix: list[Point2],
-              labels: dict, relaxed: bool, required: float, corners: bool
-              ) -> tuple[list[Point2], list[Point2]]:
-    """The lasso (prefix, suffix) moved onto corridor middles and, with ``corners``, with
-    its corners rounded."""
-    recurrent = len(set(suffix)) > 1
-    if recurrent:
+def _smoothed(ws: Workspace, lasso: LassoPath, labels: dict, relaxed: bool, required: float,
+              corners: bool) -> LassoPath:
+    """The lasso moved onto corridor middles and, with ``corners``, with its corners
+    rounded."""
+    start, prefix, suffix = lasso.start, list(lasso.prefix), list(lasso.cycle)
+    if lasso.recurs:
         prefix, suffix = _loop_form(prefix, suffix, labels, ws)
 
     def moved(pts: list[Point2]) -> list[Point2]:
@@ -293,25 +245,24 @@ def _smoothed(ws: Workspace, start: Point2, prefix: list[Point2], suffix: list[P
         return _onto_midlines(ws, pts, lbl)
 
     rounder = _Corners(ws, ws.vehicle.v_cruise / ws.vehicle.omega_max, relaxed, required)
-    if recurrent:
+    if lasso.recurs:
         head = moved([start, *prefix])
         loop = moved(suffix)
         loop = loop + [loop[0]] if loop[-1] != loop[0] else loop
         if corners:
             head = rounder.polyline(head + [loop[0]])[:-1]
             loop = rounder.polyline(loop)
-        return head[1:], loop[:-1]
+        return replace(lasso, prefix=tuple(head[1:]), cycle=tuple(loop[:-1]))
     head = moved([start, *prefix, *suffix[:1]])
     if corners:
         head = rounder.polyline(head)
-    return head[1:-1], head[-1:]
+    return replace(lasso, prefix=tuple(head[1:-1]), cycle=tuple(head[-1:]))
 
 
-def _verify(ws: Workspace, formula, start, prefix, suffix, required: float, relaxed: bool):
-    if _verify_module is None or formula is None or not hasattr(_verify_module, "verify_lasso"):
-        return None
-    return _verify_module.verify_lasso(ws, formula, start, prefix, suffix, required=required,
-                                       relaxed=relaxed)
+def _verify(ws: Workspace, formula, lasso: LassoPath, required: float, relaxed: bool
+            ) -> Verification:
+    return verify_lasso(ws, formula, lasso.start, lasso.prefix, lasso.cycle,
+                        required=required, relaxed=relaxed)
 
 
 def _as_good(new, old, required: float) -> bool:
@@ -322,45 +273,46 @@ def _as_good(new, old, required: float) -> bool:
     return new.deciding_clearance >= floor - 1e-9
 
 
-def tracked_path(ws: Workspace, result, laps: int = 1, smooth: bool = True) -> TrackedPath:
-    """Return the path the closed loop tracks for a plan ``result`` (its ``waypoints``, with
-    ``phase``; ``relaxed`` True when its labels are read with physical radii; ``spec`` or
-    ``formula`` for the verification), moved onto corridor middles and rounded (see the
-    module's notes) when ``smooth`` and the result verifies.
+def tracked_path(ws: Workspace, result: Planned | None, laps: int = 1, smooth: bool = True
+                 ) -> TrackedPath:
+    """Return the path the closed loop tracks for a plan or replan ``result`` (its path,
+    from the start of ``ws``, the cycle flown ``laps`` times), moved onto corridor middles
+    and rounded (see the module's notes) when ``smooth`` and it verifies against its
+    ``formula`` (labels with physical radii when ``relaxed``).
 
-    A plan without waypoints is the start alone.
+    A plan without waypoints (or None) is the start alone.
 
-    >>> from types import SimpleNamespace as NS
+    >>> from ltlplan.planning.replan import Replan
+    >>> from ltlplan.paths.waypoints import Waypoint
     >>> from ltlplan.workspace import workspace_from_dict
     >>> ws = workspace_from_dict({"bounds": {"x": [0, 4], "y": [0, 2]},
     ...     "grid": {"resolution": 1}, "start": {"x": 0.5, "y": 0.5}})
-    >>> wps = [NS(x=0.5, y=0.5, labels=(), phase="prefix"), NS(x=3.5, y=0.5, labels=(),
-    ...        phase="suffix")]
-    >>> tracked_path(ws, NS(waypoints=wps, relaxed=False)).s.tolist()
+    >>> wps = (Waypoint(0.5, 0.5, (), "prefix"), Waypoint(3.5, 0.5, (), "suffix"))
+    >>> tracked_path(ws, Replan("feasible", "", wps)).s.tolist()
     [0.0, 3.0]
     """
     start = (float(ws.start[0]), float(ws.start[1]))
-    relaxed = bool(getattr(result, "relaxed", False))
-    waypoints = list(getattr(result, "waypoints", ()) or ())
-    prefix, suffix = lasso_points(waypoints)
-    if not suffix:
-        return _build(ws, start, prefix, [start], laps, relaxed, False, None)
-    plain = _build(ws, start, prefix, suffix, laps, relaxed, False, None)
-    spec = getattr(result, "spec", None)
-    formula = spec.formula if spec is not None else getattr(result, "formula", None)
-    if not smooth or formula is None or _verify_module is None:
+    if result is None:
+        return _build(ws, LassoPath(start, cycle=(start,), laps=laps), False, False, None)
+    relaxed = bool(result.relaxed)
+    lasso = replace(result.path, start=start, laps=laps).deduped()
+    if not lasso.cycle:
+        return _build(ws, replace(lasso, cycle=(start,)), relaxed, False, None)
+    plain = _build(ws, lasso, relaxed, False, None)
+    formula = result.formula
+    if not smooth or formula is None:
         return plain
     required = robustness.inflation(ws)
-    labels = {(w.x, w.y): frozenset(w.labels) for w in waypoints}
-    old = _verify(ws, formula, start, prefix, suffix, required, relaxed)
+    labels = {(w.x, w.y): frozenset(w.labels) for w in result.waypoints}
+    old = _verify(ws, formula, lasso, required, relaxed)
     for corners in (True, False):
-        pre, suf = _smoothed(ws, start, prefix, suffix, labels, relaxed, required, corners)
-        if (pre, suf) == (prefix, suffix):
+        moved = _smoothed(ws, lasso, labels, relaxed, required, corners)
+        if moved == lasso:
             continue
-        new = _verify(ws, formula, start, pre, suf, required, relaxed)
-        if new is not None and _as_good(new, old, required):
-            return _build(ws, start, pre, suf, laps, relaxed, True, True)
-    return replace(plain, verified=None if old is None else bool(old.ok))
+        new = _verify(ws, formula, moved, required, relaxed)
+        if _as_good(new, old, required):
+            return _build(ws, moved, relaxed, True, True)
+    return replace(plain, verified=bool(old.ok))
 
 
 def margin_depths(ws: Workspace, points) -> dict[str, float]:
@@ -375,12 +327,4 @@ def margin_depths(ws: Workspace, points) -> dict[str, float]:
     {'t': 0.5}
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    if _verify_module is not None and hasattr(_verify_module, "margin_entries"):
-        return {e.obstacle: float(e.depth) for e in _verify_module.margin_entries(ws, pts)}
-    line = shapely.linestrings(pts) if len(pts) > 1 else shapely.points(pts[0])
-    out = {}
-    for ob in ws.obstacles:
-        depth = ob.safety_radius - float(shapely.distance(line, ob.geometry))
-        if depth > 0:
-            out[ob.name] = depth
-    return out
+    return {e.obstacle: float(e.depth) for e in margin_entries(ws, pts)}

@@ -37,6 +37,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ltlplan.geometry import OBS, Disc, Obstacle, PolygonObstacle, Rect
 from ltlplan.interfaces import spot as spot_tool
+from ltlplan.paths.lasso import LassoPath
 from ltlplan.spec.automaton import Automaton
 from ltlplan.workspace import Workspace
 
@@ -544,24 +545,21 @@ def lasso_letters(ws: Workspace, start, prefix, suffix, relaxed: bool = False,
 
 
 def lasso_path(start, prefix, suffix) -> list[Point2]:
-    """Return one lap of a lasso as a polyline: start, prefix, suffix, and back to the first
-    suffix point. Its legs are numbered in this order (leg k from point k to point k + 1).
+    """Return one lap of a lasso as a polyline (:meth:`LassoPath.lap`): start, prefix,
+    suffix, and back to the first suffix point. Its legs are numbered in this order (leg k
+    from point k to point k + 1).
 
     >>> lasso_path((0, 0), [(1, 0)], [(2, 0), (2, 1)])
     [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (2.0, 1.0), (2.0, 0.0)]
     """
-    suffix = [(float(p[0]), float(p[1])) for p in suffix]
-    if not suffix:
-        raise ValueError("a lasso needs at least one suffix point")
-    head = [(float(start[0]), float(start[1]))] + [(float(p[0]), float(p[1])) for p in prefix]
-    return head + suffix + [suffix[0]]
+    return LassoPath(start, tuple(prefix), tuple(suffix)).lap()
 
 
 def split_waypoints(waypoints) -> tuple[list[Point2], list[Point2]]:
-    """Return a plan's waypoints as (prefix points, suffix points), by their ``phase``."""
-    prefix = [(w.x, w.y) for w in waypoints if w.phase == "prefix"]
-    suffix = [(w.x, w.y) for w in waypoints if w.phase == "suffix"]
-    return prefix, suffix
+    """Return a plan's waypoints as (prefix points, suffix points), by their ``phase``
+    (:meth:`LassoPath.of`)."""
+    path = LassoPath.of(waypoints)
+    return list(path.prefix), list(path.cycle)
 
 
 # ================================================================ clearance

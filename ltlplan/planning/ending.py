@@ -37,6 +37,7 @@ from scipy.sparse.csgraph import dijkstra
 from ltlplan import robustness
 from ltlplan.geometry import label_matrix, segment_samples
 from ltlplan.interfaces import spot as spot_tool
+from ltlplan.paths.lasso import LassoPath, dedupe
 from ltlplan.paths.verify import path_clearance, path_letters
 from ltlplan.transys.grid import build_grid, cell_of
 
@@ -77,6 +78,16 @@ class Ending:
         {'kind': 'rtl', 'clearance': 0.5, 'note': 'n'}
         """
         return {"kind": self.kind, "clearance": self.clearance, "note": self.note}
+
+    @property
+    def path(self) -> LassoPath:
+        """What the ending flies after the mission's last waypoint, as a path value: no start
+        (it goes on from there) and no lasso, only the way ``home`` (``rtl``; none else).
+
+        >>> Ending("rtl", ((0.0, 0.0),)).path.home, Ending("land").path.home
+        (((0.0, 0.0),), ())
+        """
+        return LassoPath(home=self.waypoints if self.kind == "rtl" else ())
 
 
 def inflation_of(result: PlanResult) -> float:
@@ -219,12 +230,7 @@ def _accepts(formula: str, prefix: tuple, cycle: tuple, aps: tuple) -> bool:
 def _mission_points(result: PlanResult, laps: int, home) -> list[tuple[float, float]]:
     """The mission's polyline up to the last waypoint of its final lap: home, the prefix,
     the suffix ``laps`` times (once when it is a single point)."""
-    wps = result.waypoints
-    prefix = [(w.x, w.y) for w in wps if w.phase == "prefix"]
-    suffix = [(w.x, w.y) for w in wps if w.phase == "suffix"]
-    times = laps if len(set(suffix)) > 1 else 1
-    points = [home] + prefix + suffix * times
-    return [p for k, p in enumerate(points) if k == 0 or p != points[k - 1]]
+    return dedupe(LassoPath.of(result.waypoints, home, laps).vertices(close=False))[0]
 
 
 def _cell_slack(judge: _Judge, grid, required: float) -> np.ndarray:

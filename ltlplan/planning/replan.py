@@ -23,6 +23,7 @@ import numpy as np
 from ltlplan import robustness
 from ltlplan.geometry import OBS, labels_at
 from ltlplan.interfaces import spot as spot_tool
+from ltlplan.paths.lasso import LassoPath
 from ltlplan.paths.verify import Verification, split_waypoints, verify_lasso
 from ltlplan.paths.waypoints import Waypoint, run_waypoints
 from ltlplan.planning.result import FEASIBLE, INFEASIBLE, POSSIBLY_FEASIBLE, PlanResult
@@ -127,6 +128,11 @@ class Replan:
     verification: Verification | None = None
     timings: dict = field(default_factory=dict)
     spec: None = None
+
+    @property
+    def path(self) -> LassoPath:
+        """The replan's path value: its waypoints, from where the vehicle was (no start)."""
+        return LassoPath.of(self.waypoints)
 
 
 def _targets(obstacles, polarity: dict[str, int]) -> frozenset[str]:

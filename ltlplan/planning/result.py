@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+from ltlplan.paths.lasso import LassoPath
 from ltlplan.paths.waypoints import Waypoint
 from ltlplan.spec.automaton import Automaton
 from ltlplan.spec.formula import Spec
@@ -94,6 +95,13 @@ class PlanResult:
         if self.product_graph is not None:
             return self.product_graph
         return build_product(self.grid_ts, self.buchi)
+
+    @property
+    def path(self) -> LassoPath:
+        """The plan's path value: its waypoints from the workspace's start (no start without
+        a workspace), flown once."""
+        start = None if self.workspace is None else self.workspace.start[:2]
+        return LassoPath.of(self.waypoints, start)
 
     @property
     def feasible(self) -> bool:
