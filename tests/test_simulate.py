@@ -15,6 +15,7 @@ from click.testing import CliRunner
 
 from ltlplan.cli import main
 from ltlplan.control.controller import NOMINAL, ControlLaw
+from ltlplan.control.modes import RELAXED
 from ltlplan.export.simulation import trajectory_csv
 from ltlplan.robustness import resolved
 from ltlplan.sim.simulate import FlightPlan, fly, simulate
@@ -312,3 +313,25 @@ def test_goal_inside_a_safety_margin_is_reached_with_the_defaults():
     deepest = max(1.5 - np.hypot(*(r.rollouts.states[: int(r.rollouts.steps[k]), k, :2]
                                     - 5.0).T).min() for k in range(100))
     assert r.summary()["max_margin_entry"] == pytest.approx(deepest)
+
+
+def test_a_flight_built_and_judged_by_hand_is_simulate(paper_run):
+    """The library's steps (plan, flight set-up, rollouts, verdicts) give what simulate
+    gives: the same trajectory and the same verdicts, and the law a relaxed set-up makes
+    keeps every radius at least the one never given up."""
+    from ltlplan.planning import plan
+    from ltlplan.sim.flight import flight_setup
+    from ltlplan.sim.inflight import FlightLog
+    from ltlplan.sim.verdict import judge_runs
+
+    given = load_workspace(PAPER)
+    ws = resolved(given, 0.0)
+    result = plan(ws)
+    setup = flight_setup(given, ws, result, noise_scale=0.0)
+    rolls = fly(setup.ws, setup.law(setup.mode, setup.first), setup.first, noise_scale=0.0,
+                known=setup.known)
+    assert np.array_equal(rolls.states, paper_run.rollouts.states)
+    assert judge_runs(setup, result, rolls, FlightLog()) == paper_run.metrics
+    relaxed = setup.law(RELAXED, setup.first)
+    floor = [ob.keep_out(relaxed=True) for ob in setup.truth.obstacles]
+    assert all(r >= f - 1e-12 for r, f in zip(relaxed.radii, floor, strict=True))

@@ -16,7 +16,7 @@ from ltlplan.export.files import Staging, check_output, check_output_folder
 from ltlplan.export.mission import MissionSpec, trajectory_geojson_text
 from ltlplan.sim.dynamics import wrap_angle
 from ltlplan.sim.inflight import labels_in_time
-from ltlplan.sim.simulate import SimResult, clearances
+from ltlplan.sim.verdict import SimResult, clearances
 
 TRAJECTORY_COLUMNS = ["t", "x", "y", "theta", "v", "omega", "lambda", "mode", "h_min",
                       "h_physical_min", "target", "s", "cross_track", "labels", "sensed",

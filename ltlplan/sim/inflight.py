@@ -3,7 +3,7 @@
 (:data:`ltlplan.sim.rollout.EVENT`); :class:`InFlight` decides, per rollout, whether the
 rest of its path still keeps the new obstacle's safety radius plus the inflation, and if
 not replans from where it is (:func:`ltlplan.planning.replan.replan`) and hands back the
-:class:`~ltlplan.sim.simulate.Leg` it flies on: the new path, or, with no plan left, the
+:class:`~ltlplan.sim.flight.Leg` it flies on: the new path, or, with no plan left, the
 hold of where it is. Every adoption is logged."""
 
 from __future__ import annotations
@@ -18,8 +18,10 @@ from ltlplan.control.kernels import path_point
 from ltlplan.control.modes import HOLD, NOMINAL, RELAXED
 from ltlplan.geometry import OBS, labels_at
 from ltlplan.planning import FEASIBLE, INFEASIBLE, POSSIBLY_FEASIBLE
-from ltlplan.planning.replan import ReplanSite, replan
-from ltlplan.sim.records import EV_STUCK, EV_TARGET
+from ltlplan.planning.replan import Replan, ReplanSite, replan
+from ltlplan.sim.flight import FlightPlan, FlightSetup, Leg
+from ltlplan.sim.records import EV_STUCK, EV_TARGET, Loop
+from ltlplan.workspace import Workspace
 
 __all__ = ["NO_TARGET", "Adoption", "FlightLog", "InFlight", "TargetWindow", "intercept_time",
            "labels_in_time", "path_unverified", "set_window", "target_window"]
@@ -211,31 +213,34 @@ def path_unverified(obstacles, points: np.ndarray, required: float, relaxed: boo
 
 @dataclass
 class InFlight:
-    """The event handler of one simulation (see the module's notes).
+    """The event handler of one simulation (see the module's notes): an
+    :class:`~ltlplan.sim.flight.EventHandler` for :func:`~ltlplan.sim.flight.fly`.
 
-    ``ws`` has every obstacle (``obstacles``: the known ones first, ``known`` of them),
-    ``site`` the plan's :class:`ReplanSite`; ``law_for(mode, flight)`` returns the
-    :class:`~ltlplan.control.controller.ControlLaw` of a mode for a flight plan,
-    ``flight_for(ws, result)`` the flight plan of a replan, ``leg(law, flight, hold)`` its
-    leg.
+    ``setup`` makes the laws, flight plans and legs (its ``truth`` has every obstacle, the
+    ``known`` ones first), ``site`` is the plan's :class:`ReplanSite`, ``classification``
+    and ``cost`` the plan's.
     """
 
-    ws: object
-    known: int
+    setup: FlightSetup
     site: ReplanSite
-    first: object  # the plan's FlightPlan
     classification: str
     cost: float | None
-    law_for: object
-    flight_for: object
-    leg: object
     runs: int
-    flights: list = field(default_factory=list)
-    adopted: list = field(default_factory=list)
-    current: list = field(default_factory=list)
+    flights: list[FlightPlan] = field(default_factory=list)
+    adopted: list[list[Adoption]] = field(default_factory=list)
+
+    @property
+    def ws(self) -> Workspace:
+        """The world as it is: every obstacle, the map's first."""
+        return self.setup.truth
+
+    @property
+    def known(self) -> int:
+        """The number of obstacles on the map."""
+        return self.setup.known
 
     def __post_init__(self) -> None:
-        self.flights = [self.first]
+        self.flights = [self.setup.first]
         first = Adoption(0.0, "plan", self.cost, self.classification, 0)
         self.adopted = [[first] for _ in range(self.runs)]
 
@@ -245,7 +250,7 @@ class InFlight:
                          tuple(tuple(a) for a in self.adopted),
                          tuple(o.name for o in self.ws.obstacles[self.known:]))
 
-    def __call__(self, k: int, loop):
+    def __call__(self, k: int, loop: Loop) -> Leg | None:
         """Handle rollout ``k``'s event; return the new leg or None."""
         st = loop.state
         last = self.adopted[k][-1]
@@ -259,7 +264,7 @@ class InFlight:
         path = loop.path
         sp = float(st.sp[k])
         px, py = path_point(path.xy, path.s, int(st.seg[k]), sp)
-        # where the recorded arc length goes on from on a new path (see simulate.adopt)
+        # where the recorded arc length goes on from on a new path (see flight.adopt)
         s0 = float(st.base[k] + sp + math.hypot(st.x[k, 0] - px, st.x[k, 1] - py))
         n = int(st.steps[k])
         t = n * loop.params.dt
@@ -290,20 +295,21 @@ class InFlight:
                                               relaxed, t, loop.params.v_est)
         if result.classification == INFEASIBLE:
             set_window(st, k, NO_TARGET)
-            law = self.law_for(HOLD, None)
+            law = self.setup.law(HOLD)
             c, s = math.cos(st.x[k, 2]), math.sin(st.x[k, 2])
             look = law.vehicle.lookahead
             hold = (st.x[k, 0] + look * c, st.x[k, 1] + look * s)
             self.adopted[k].append(Adoption(t, reason, None, INFEASIBLE,
                                             self.adopted[k][-1].path, s0))
-            return self.leg(law, None, hold)
+            return self.setup.leg(law, None, hold)
         set_window(st, k, window)
         self.flights.append(flight)
         self.adopted[k].append(Adoption(t, reason, result.cost, result.classification,
                                         len(self.flights) - 1, s0))
-        return self.leg(self.law_for(MODE_OF[result.classification], flight), flight, None)
+        return self.setup.leg(self.setup.law(MODE_OF[result.classification], flight), flight)
 
-    def _replan(self, known, pose, letters, new, relaxed: bool, t: float, v_est: float):
+    def _replan(self, known, pose, letters, new, relaxed: bool, t: float, v_est: float
+                ) -> tuple[Replan, FlightPlan | None, TargetWindow]:
         """The replan from ``pose`` at time ``t``, its flight plan and its moving target's
         window: with moving regions, planned where they will be when the vehicle gets
         there (at ``v_est``), the arrival re-estimated on the new path, up to
@@ -318,7 +324,7 @@ class InFlight:
                 return result, None, NO_TARGET
             ws_now = replace(self.ws, obstacles=known, regions=regions,
                              start=tuple(float(v) for v in pose))
-            flight = self.flight_for(ws_now, result)
+            flight = self.setup.flight(ws_now, result)
             window = target_window(flight.path, self.ws.regions, t, 0.0, v_est)
             if window.holds:
                 break

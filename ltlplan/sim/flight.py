@@ -1,0 +1,413 @@
+"""Building a flight: the path the closed loop tracks, the control laws and legs it flies
+(:class:`FlightSetup`, for the plan and for every replan), and the lockstep rollouts
+(:func:`fly`). The verdicts on them are :mod:`ltlplan.sim.verdict`'s."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Protocol
+
+import numpy as np
+
+from ltlplan import robustness
+from ltlplan.control.controller import ControlLaw, answer_qp_requests, barriers, path_arrays
+from ltlplan.control.modes import HOLD, NOMINAL, RELAXED
+from ltlplan.control.records import PENDING, PathArrays
+from ltlplan.exceptions import InputError
+from ltlplan.paths.follow import TrackedPath, margin_depths, tracked_path
+from ltlplan.planning import FEASIBLE, INFEASIBLE, PARTIAL, POSSIBLY_FEASIBLE, PlanResult
+from ltlplan.planning.replan import Replan
+from ltlplan.planning.resources import available_bytes
+from ltlplan.sim.dynamics import NoiseStream
+from ltlplan.sim.records import EV_NONE, Loop, Noise, loop_records
+from ltlplan.sim.rollout import EVENT, RolloutPool, fill_finished
+from ltlplan.workspace import Workspace
+
+__all__ = [
+    "BLOCK", "MODE_BY_CLASS", "RECORD_BYTES", "TUBE_SLACK", "EventHandler", "FlightPlan",
+    "FlightSetup", "Leg", "Rollouts", "adopt", "check_flight_memory", "check_sensor_range",
+    "check_start", "flight_path", "flight_plan", "flight_setup", "fly", "relaxed_radii",
+    "stale_key_warnings",
+]
+
+#: Steps per block of the loop when the noise stream does not set it.
+BLOCK = 512
+
+MODE_BY_CLASS = {FEASIBLE: NOMINAL, PARTIAL: NOMINAL, POSSIBLY_FEASIBLE: RELAXED,
+                 INFEASIBLE: HOLD}
+
+
+@dataclass(frozen=True)
+class FlightPlan:
+    """What the closed loop flies: the path's vertices (``targets``), the goals along it, the
+    vertex that opens the last lap, and the :class:`~ltlplan.paths.follow.TrackedPath`
+    itself (None: the polyline from the start through ``targets``)."""
+
+    targets: np.ndarray  # (T, 2)
+    goals: tuple[frozenset[str], ...]  # region APs gained along the plan, in order
+    last_lap_start: int | None  # index of the vertex that opens the last lap
+    path: TrackedPath | None = None
+
+
+def _goals(ws: Workspace, waypoints) -> list[frozenset[str]]:
+    """The regions gained along the waypoints, in order."""
+    names = {r.name for r in ws.regions}
+    goals = []
+    previous: set[str] | None = None
+    for w in waypoints:
+        here = set(w.labels) & names
+        gained = frozenset(here - previous) if previous is not None else frozenset()
+        if gained:
+            goals.append(gained)
+        previous = here
+    return goals
+
+
+def flight_plan(ws: Workspace, result: PlanResult | Replan, laps: int = 1) -> FlightPlan:
+    """Return what the closed loop flies for a plan or a replan: the tracked path (the
+    prefix, then the suffix ``laps`` times when it is a recurrent loop, closed back to its
+    first point; see :func:`ltlplan.paths.follow.tracked_path`) and the goals along it: the
+    regions the plan's labels gain, in order (over the prefix and ``laps`` laps)."""
+    if result.classification == INFEASIBLE or not result.waypoints:
+        path = tracked_path(ws, None, laps)
+        return FlightPlan(path.points, (), None, path=path)
+    path = tracked_path(ws, result, laps)
+    sequence = [result.waypoints[i] for i in result.path.order(laps)]
+    lap = None
+    if path.lap_start is not None:
+        lap = int(np.searchsorted(path.s, path.lap_start))
+    return FlightPlan(path.points, tuple(_goals(ws, sequence)), lap, path=path)
+
+
+@dataclass(frozen=True)
+class Rollouts:
+    """The raw outcome of lockstep rollouts: per-step arrays (steps, B, ...) and counters.
+
+    Rows past a rollout's own end (``alive`` False) repeat its final state, segment and arc
+    length, with zero v, omega, lambda and cross-track and the law's mode.
+    """
+
+    t: np.ndarray
+    states: np.ndarray  # (S, B, 3): the state at the start of each step
+    v: np.ndarray
+    omega: np.ndarray
+    lam: np.ndarray
+    mode: np.ndarray  # (S, B) mode codes: indices into MODE_NAMES
+    alive: np.ndarray  # (S, B): the rollout was still running at that step
+    target: np.ndarray  # (S, B): index of the path segment the body is projected on
+    steps: np.ndarray  # (B,) steps run
+    time_to_goal: np.ndarray  # (B,) NaN where the path's end was never reached
+    lap_step: np.ndarray  # (B,) step that opened the last lap, -1 if none
+    stalls: np.ndarray
+    relaxed_steps: np.ndarray
+    fallback_steps: np.ndarray
+    s: np.ndarray | None = None  # (S, B): arc length of the body's projection on the path
+    cross_track: np.ndarray | None = None  # (S, B): signed distance to the path (left > 0)
+    stuck_step: np.ndarray | None = None  # (B,) step at which the run stuck, -1 if not
+    sensed_step: np.ndarray | None = None  # (B, K) step an obstacle was sensed, -1: never
+
+
+def flight_path(ws: Workspace, law: ControlLaw, fp: FlightPlan) -> PathArrays:
+    """Return the :class:`~ltlplan.control.records.PathArrays` the loop tracks for ``fp``."""
+    if fp.path is not None:
+        points, lap = fp.path.points, fp.path.lap_start
+    else:
+        points = np.vstack([np.asarray(ws.start[:2], dtype=float)[None],
+                            np.asarray(fp.targets, dtype=float).reshape(-1, 2)])
+        keep = np.r_[True, np.any(np.diff(points, axis=0) != 0, axis=1)]
+        points, lap = points[keep], None
+    return path_arrays(points, law.vehicle, law.carrot, -1.0 if lap is None else lap)
+
+
+@dataclass(frozen=True)
+class Leg:
+    """What a group of rollouts flies: a law, a path and, for a hold, its point."""
+
+    law: ControlLaw
+    path: PathArrays
+    hold: tuple[float, float] | None = None
+
+
+class EventHandler(Protocol):
+    """What :func:`fly` hands a rollout's event to (a sensing, a stuck run, a moving
+    target): it returns the :class:`Leg` rollout ``k`` flies on from there, or None to go
+    on as it was."""
+
+    def __call__(self, k: int, loop: Loop) -> Leg | None:
+        """Handle rollout ``k``'s event on ``loop``."""
+        ...
+
+
+def adopt(loop: Loop, k: int, path: PathArrays) -> None:
+    """Start rollout ``k`` on ``path`` from where it is: the recorded arc length goes on
+    from its projection on the old path plus the step from there to the body (the new path
+    starts at the body), and progress is judged from now on."""
+    from ltlplan.control.kernels import path_point
+
+    st, old = loop.state, loop.path
+    px, py = path_point(old.xy, old.s, int(st.seg[k]), float(st.sp[k]))
+    st.base[k] += st.sp[k] + math.hypot(st.x[k, 0] - px, st.x[k, 1] - py)
+    st.seg[k] = st.stop[k] = st.since[k] = st.perturb_left[k] = 0
+    st.sp[k] = 0.0
+    st.reached[k] = st.lap[k] = -1
+    st.adopted[k] = st.steps[k]
+
+
+def _leg_loop(loop: Loop, leg: Leg) -> Loop:
+    params = loop.params
+    if leg.hold is not None:
+        params = params._replace(hold_x=float(leg.hold[0]), hold_y=float(leg.hold[1]))
+    return loop._replace(params=params, law=leg.law.kernel_params(),
+                         obstacles=leg.law.geometry, path=leg.path)
+
+
+def _fly_block(pool: RolloutPool, legs: list[Leg], leg_of: np.ndarray, ids: np.ndarray,
+               end: int, base: int, loop: Loop, on_event: EventHandler | None) -> None:
+    """Fly the rollouts ``ids`` up to step ``end``, each on its leg: QP requests answered,
+    events handed to ``on_event(k, loop)`` (a new :class:`Leg` to adopt, or None)."""
+    while ids.size:
+        again = []
+        for g in np.unique(leg_of[ids]):
+            sel = ids[leg_of[ids] == g]
+            leg_loop = _leg_loop(loop, legs[g])
+            status = pool.run(sel, end, base, leg_loop)
+            pending = sel[status == PENDING]
+            if pending.size:
+                answer_qp_requests(legs[g].law, pending, loop.qp)
+            for k in sel[status == EVENT].tolist():
+                new = on_event(k, leg_loop) if on_event is not None else None
+                loop.state.event[k] = EV_NONE
+                if new is not None:
+                    adopt(leg_loop, k, new.path)
+                    legs.append(new)
+                    leg_of[k] = len(legs) - 1
+            again.append(sel[status != 0])
+        ids = np.concatenate(again) if again else ids[:0]
+
+
+def fly(ws: Workspace, law: ControlLaw, fp: FlightPlan, runs: int = 1, seed: int = 0,
+        noise_scale: float = 1.0, progress=None, pool: RolloutPool | None = None,
+        known: int | None = None, on_event: EventHandler | None = None, moving: bool = False
+        ) -> Rollouts:
+    """Return ``runs`` rollouts of the closed loop along ``fp``, stepped in lockstep.
+
+    Each rollout follows the path and ends ``hold_time`` after its body reaches the path's
+    end, where it made no progress along the path for ``stuck_time``, or at ``t_max``
+    (``auto``: three times the path's time at cruise speed, plus 30 s). ``progress`` (if
+    given) is called with the number of steps done.
+
+    The steps run in compiled code (:func:`ltlplan.sim.rollout.fly_rollout`), rollout by
+    rollout within blocks of the noise stream's block length, on the threads of ``pool``
+    (by default one of its own, closed on return); the rollouts are independent, so the
+    outcome is that of lockstep stepping whatever the threads. QPs for a backend outside the
+    loop are answered here and the step is redone.
+
+    Only the first ``known`` obstacles of ``law`` (default: all) are on the map; the others
+    are sensed in flight, and each sensing (or a stuck run that has sensed one) is handed
+    to ``on_event(k, loop)``, which returns the :class:`Leg` rollout ``k`` flies on from
+    there, or None to go on as it was. ``moving``: the site has a moving target, whose
+    arrival window (set by ``on_event``) each rollout stops for from its first step.
+    """
+    if pool is None:
+        with RolloutPool() as own:
+            return fly(ws, law, fp, runs, seed, noise_scale, progress, own, known, on_event,
+                       moving)
+    path = flight_path(ws, law, fp)
+    t_max = robustness.horizon(ws, path.length)
+    sigma = np.asarray(ws.noise.sigma, dtype=float) * noise_scale
+    loop = loop_records(ws, law, path, runs, sigma, t_max, known, moving)
+    legs = [Leg(law, path)]
+    leg_of = np.zeros(runs, dtype=np.int64)
+    stream = NoiseStream(seed, runs) if loop.params.noisy else None
+    max_steps = loop.rec.x.shape[1]
+    # noise-free and unobserved, the flight needs no blocks: one call flies it all
+    block = stream.block if stream is not None else BLOCK if progress is not None else max_steps
+    st = loop.state
+    base = 0
+    while base < max_steps:
+        ids = np.flatnonzero(~st.done)
+        if not ids.size:
+            break
+        end = min(base + block, max_steps)
+        if stream is not None:
+            row = loop.noise.row
+            row[ids] = np.arange(len(ids))
+            loop = loop._replace(noise=Noise(stream.draw_block(ids), row))
+        _fly_block(pool, legs, leg_of, ids, end, base, loop, on_event)
+        base = end
+        if progress is not None:
+            progress(int(st.steps.max()))
+    modes = np.array([legs[g].law.kernel_params().mode for g in leg_of], dtype=np.int64)
+    return _rollouts(loop, ws.controller.dt, modes)
+
+
+def _rollouts(loop: Loop, dt: float, modes: np.ndarray) -> Rollouts:
+    """The :class:`Rollouts` view of a finished loop's recording (``modes`` each rollout's
+    final law mode)."""
+    st = loop.state
+    used = int(st.steps.max()) if len(st.steps) else 0
+    fill_finished(st.steps, used, modes, st.x, st.seg, st.sp, loop.rec, st.base)
+    rec = loop.rec
+    r_x, r_v, r_w, r_lam, r_mode, r_alive, r_target, r_s, r_cross = (
+        a[:, :used].swapaxes(0, 1) for a in rec)
+    return Rollouts(
+        t=np.arange(used) * dt, states=r_x, v=r_v, omega=r_w,
+        lam=r_lam, mode=r_mode, alive=r_alive, target=r_target, steps=st.steps,
+        time_to_goal=np.where(st.reached >= 0, st.reached * dt, np.nan), lap_step=st.lap,
+        stalls=st.stalls, relaxed_steps=st.relaxed, fallback_steps=st.fallbacks,
+        s=r_s, cross_track=r_cross, stuck_step=st.stuck, sensed_step=st.sensed_at,
+    )
+
+
+def check_start(ws: Workspace, mode: str) -> None:
+    """Raise InputError when the look-ahead point starts inside a barrier in force."""
+    x, y, theta = ws.start
+    l = ws.vehicle.lookahead
+    q = np.array([[x + l * math.cos(theta), y + l * math.sin(theta)]])
+    bars = barriers(ws.obstacles, q, l)
+    h = bars.h_hard if mode == RELAXED else bars.h_safe
+    for k, ob in enumerate(ws.obstacles):
+        if h[0, k] < 0:
+            raise InputError(
+                f"{ws.path}: start: at heading {theta:g} rad the look-ahead point is "
+                f"{-h[0, k]:.3g} m inside the barrier of '{ob.name}' (safety radius plus "
+                f"lookahead {l:g}); move the start or turn it away"
+            )
+
+
+#: Bytes recorded per rollout and step (state, inputs, blend, mode, flags, segment, arc
+#: length, cross-track) plus the verdicts' share; an upper bound, checked before anything is
+#: allocated.
+RECORD_BYTES = 80
+
+#: Metres a relaxed flight's shifted barrier keeps beyond the inflation at the plan's deepest
+#: entry: with none, the robust barrier there is exactly at its equilibrium rho / alpha, which
+#: the loop only approaches (asymptotically), and the flight would stop short of the pinch.
+TUBE_SLACK = 0.1
+
+#: Keys of ``controller`` that the path follower made moot, and when they still apply.
+_STALE_KEYS = {"waypoint_tolerance": (), "k_attr": (HOLD,), "eta": (HOLD,),
+               "influence": (HOLD,)}
+
+
+def stale_key_warnings(ws: Workspace, mode: str) -> list[str]:
+    """Return a warning per ``controller`` key the workspace sets that does not apply to a
+    flight in ``mode`` (the potential field's keys steer only the hold of an infeasible
+    site)."""
+    given = getattr(ws, "given", frozenset())
+    return [f"{ws.path}: controller.{key} no longer applies: the flight follows the path"
+            for key, modes in _STALE_KEYS.items()
+            if f"controller.{key}" in given and mode not in modes]
+
+
+def relaxed_radii(ws: Workspace, path: TrackedPath, noise_scale: float = 1.0
+                  ) -> tuple[float, ...]:
+    """Return the radius each safety barrier keeps on a relaxed flight along ``path``: the
+    safety radius, less (where the path enters that margin) the depth of the entry plus the
+    tube the loop needs around the path (the planner's inflation and ``TUBE_SLACK``), never
+    below the radius that is never given up."""
+    depth = margin_depths(ws, path.points)
+    tube = robustness.inflation(ws, noise_scale) + TUBE_SLACK
+    out = []
+    for ob in ws.obstacles:
+        keep = ob.keep_out(relaxed=True)
+        d = depth.get(ob.name, 0.0)
+        out.append(max(ob.safety_radius - (d + tube), keep) if d > 0 else ob.safety_radius)
+    return tuple(out)
+
+
+def check_sensor_range(ws: Workspace, noise_scale: float = 1.0) -> None:
+    """Raise InputError when ``vehicle.sensor_range`` is too short to stop in time for an
+    obstacle unknown to the plan: below its safety margin (safety radius less physical
+    radius) plus the planning inflation plus v_max dt."""
+    need = robustness.inflation(ws, noise_scale) + ws.vehicle.v_max * ws.controller.dt
+    for ob in ws.unknown:
+        least = ob.safety_radius - ob.radius + need
+        if ws.vehicle.sensor_range < least:
+            raise InputError(
+                f"{ws.path}: vehicle.sensor_range: {ws.vehicle.sensor_range:g} m is too short "
+                f"to stop for '{ob.name}' (known: false): it needs at least {least:.3g} m "
+                "(its safety margin, the inflation and one step at v_max); raise it")
+
+
+def check_flight_memory(ws: Workspace, runs: int, max_memory: int | None = None) -> None:
+    """Raise InputError, naming --runs and how many runs fit, when recording ``runs``
+    rollouts of up to ``t_max / dt`` steps needs more memory than there is."""
+    steps = math.ceil(ws.controller.t_max / ws.controller.dt) + 1
+    need = runs * steps * RECORD_BYTES
+    budget = available_bytes() if max_memory is None else max_memory
+    if need <= budget:
+        return
+    fit = budget // (steps * RECORD_BYTES)
+    raise InputError(
+        f"--runs: {runs} rollouts of up to {steps} steps need about {need / 2**30:.3g} GiB to "
+        f"record, more than the {budget / 2**30:.3g} GiB available; at most {fit} fit "
+        f"(or shorten {ws.path}: controller.t_max, or set --max-memory)")
+
+
+@dataclass(frozen=True)
+class FlightSetup:
+    """What a simulation flies with, for its plan and for every replan in flight.
+
+    ``ws`` is the map the plan was made on, resolved for the plan's path (its ``t_max``);
+    ``given`` the workspace as given (the barriers' margins are its noise's); ``truth`` the
+    world as it is (the map's obstacles first, then those the plan did not know) and
+    ``truth_given`` the same as given. The plan's flight plan is ``first``, flown in
+    ``mode`` with the ``qp`` backend; every flight plan flies its cycle ``laps`` times.
+    """
+
+    ws: Workspace
+    given: Workspace
+    truth: Workspace
+    truth_given: Workspace
+    first: FlightPlan
+    mode: str
+    qp: str
+    noise_scale: float
+    laps: int
+
+    @property
+    def known(self) -> int:
+        """The number of obstacles on the map (the first of ``truth``'s)."""
+        return len(self.ws.obstacles)
+
+    @property
+    def moving(self) -> bool:
+        """True when the site has a moving target."""
+        return any(r.moving for r in self.ws.regions)
+
+    def law(self, mode: str, flight: FlightPlan | None = None) -> ControlLaw:
+        """Return the control law of ``mode`` over every obstacle there is; a relaxed one
+        keeps, per safety barrier, the radius :func:`relaxed_radii` gives along ``flight``."""
+        return ControlLaw(self.truth.obstacles, self.ws.vehicle, self.ws.controller, mode=mode,
+                          backend=self.qp, rho=robustness.rho(self.given, self.noise_scale),
+                          rho_hard=robustness.rho_hard(self.given, self.noise_scale),
+                          radii=relaxed_radii(self.truth_given, flight.path, self.noise_scale)
+                          if mode == RELAXED and flight is not None else None)
+
+    def flight(self, ws: Workspace, result: PlanResult | Replan) -> FlightPlan:
+        """Return the flight plan of a (re)plan on ``ws`` (:func:`flight_plan`)."""
+        return flight_plan(ws, result, self.laps)
+
+    def leg(self, law: ControlLaw, flight: FlightPlan | None,
+            hold: tuple[float, float] | None = None) -> Leg:
+        """Return the :class:`Leg` flying ``flight`` (None: the plan's) under ``law``."""
+        return Leg(law, flight_path(self.ws, law, flight or self.first), hold)
+
+
+def flight_setup(given: Workspace, planned: Workspace, result: PlanResult,
+                 noise_scale: float = 1.0, qp: str = "fast", laps: int = 1, runs: int = 1,
+                 max_memory: int | None = None) -> FlightSetup:
+    """Return the :class:`FlightSetup` of a plan ``result`` made on ``planned`` (``given``
+    resolved for ``noise_scale``); InputError when the look-ahead point starts inside a
+    barrier, the rollouts cannot be recorded in memory, or the sensor range is too short."""
+    mode = MODE_BY_CLASS[result.classification]
+    check_start(planned, mode)
+    fp = flight_plan(planned, result, laps)
+    ws = robustness.resolved(given, noise_scale, fp.path.length)
+    check_flight_memory(ws, runs, max_memory)
+    check_sensor_range(ws, noise_scale)
+    truth = replace(ws, obstacles=ws.obstacles + ws.unknown, unknown=())
+    truth_given = replace(given, obstacles=truth.obstacles, unknown=())
+    return FlightSetup(ws, given, truth, truth_given, fp, mode, qp, noise_scale, laps)
