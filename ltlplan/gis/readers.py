@@ -14,6 +14,7 @@ import json
 import os
 import re
 import tempfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -275,10 +276,21 @@ def _kml_tags(placemark) -> dict:
     return tags
 
 
+def _fastkml():
+    """Return fastkml's kml module, Placemark and find_all. lxml is a dependency (fastkml's
+    parser: it recovers from bad markup and reads huge files); without it fastkml falls back
+    to ElementTree and warns at import that its pretty print is off, which is fastkml's KML
+    writing: ltlplan writes none, so that one warning is not the user's to read."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Package `lxml` missing", category=UserWarning)
+        from fastkml import kml
+        from fastkml.features import Placemark
+        from fastkml.utils import find_all
+    return kml, Placemark, find_all
+
+
 def _read_kml(path: str) -> list[Feature]:
-    from fastkml import kml
-    from fastkml.features import Placemark
-    from fastkml.utils import find_all
+    kml, Placemark, find_all = _fastkml()
 
     try:
         doc = kml.KML.parse(path, strict=False)
