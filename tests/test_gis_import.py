@@ -404,6 +404,7 @@ def test_the_1500m_line_imports_and_checks_feasible():
     from ltlplan.planning import check
 
     result = import_site([DATA / "line_1500m.osm"], origin=(47.4, 8.5, 400.0))
-    assert result.counts == {"lines": 1, "towers": 6, "spans": 5, "trees": 3, "areas": 3}
+    assert result.counts == {"lines": 1, "towers": 6, "poles": 0, "spans": 5, "trees": 3,
+                             "areas": 3}
     ws = _load(result)
     assert check(ws).classification == "feasible"

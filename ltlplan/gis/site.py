@@ -10,6 +10,7 @@ file written says whether the mission can be flown.
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import re
 from collections import Counter
@@ -25,13 +26,14 @@ from shapely.geometry import Polygon as ShapelyPolygon
 from ltlplan.exceptions import InputError
 from ltlplan.gis.clearances import ClearanceTable, load_table, parse_voltages
 from ltlplan.gis.readers import Feature, read_features
+from ltlplan.interfaces.spot import name_is_plain_ap
 
 __all__ = ["Defaults", "ImportResult", "import_site", "write_site"]
 
 _NO_ALT = ("origin altitude not given: 0 m above sea level assumed; mission altitudes are "
            "relative to home, but give --origin LAT,LON,ALT for AMSL heights in GeoJSON and KML")
-#: Lower-case words Spot reads as constants, never an AP.
-_RESERVED = {"obs", "true", "false"}
+#: A name Spot reads as an AP but the workspace keeps for itself (the union of obstacles).
+_RESERVED = {"obs"}
 
 
 @dataclass(frozen=True)
@@ -141,7 +143,8 @@ def _number(value: str | None) -> float | None:
 
 
 class _Names:
-    """Unique AP names: lower case, ``[a-z_][a-z0-9_]*``, never a reserved word."""
+    """Unique AP names: lower case, ``[a-z_][a-z0-9_]*``, never ``obs`` nor a word Spot reads
+    as an operator or a constant inside a formula (``xor``, ``true``, ``first_match``)."""
 
     def __init__(self) -> None:
         self.used: set[str] = set()
@@ -162,7 +165,8 @@ class _Names:
         if not stem:
             ids = re.findall(r"[A-Za-z0-9]+", f.ident)
             stem = f"{kind}_{self.clean(ids[-1] if ids else 'x')}"
-        if stem[0].isdigit() or stem in _RESERVED:
+        # Spot is asked, not a list of its words: `kind_` before a plain stem keeps it plain
+        if stem[0].isdigit() or stem in _RESERVED or not name_is_plain_ap(stem):
             stem = f"{kind}_{stem}"
         name, k = stem, 1
         while any(n in self.used for n in (name, *(name + s for s in suffixes))):
@@ -337,7 +341,7 @@ def _spans(lines: list[_Line], names: _Names, defaults: Defaults, standoff: floa
         sup = line.supports
         if len(sup) < 2:
             warnings.append(f"{line.feature.file}: {line.feature.source}: {line.name} has "
-                            f"{len(sup)} tower(s) on it, so no span to inspect")
+                            f"{len(sup)} tower(s) or pole(s) on it, so no span to inspect")
             continue
         worst = max(s.safety for s in sup)
         off = standoff if standoff is not None else math.ceil(
@@ -367,39 +371,89 @@ def _local_extent(lines, supports, trees, areas, spans) -> tuple[float, ...]:
     return shapely.GeometryCollection(geoms).bounds
 
 
+def _default_resolution(width: float) -> float:
+    """Return a third of the corridor width rounded down to three significant digits: never
+    coarser than a third, and a short decimal whose multiples are exact to write.
+
+    >>> _default_resolution(2.0), _default_resolution(3.0), _default_resolution(0.05)
+    (0.666, 1.0, 0.0166)
+    """
+    third = width / 3
+    exp = math.floor(math.log10(third)) - 2
+    digits = math.floor(third / 10.0**exp + 1e-9)  # 1e-9: 3 / 3 / 0.01 is 99.99...
+    return float(f"{digits}e{exp}")
+
+
+def _multiple(k: int, resolution: float) -> float:
+    """Return ``k * resolution`` as the bounds write it: rounded to 6 decimals when that keeps
+    it ``k`` cells from 0 (so that the reader finds a whole number of cells between two
+    corners), else in full (a resolution such as 1/3 has no short multiple).
+
+    >>> _multiple(-155, 0.666), _multiple(3, 1 / 3)
+    (-103.23, 1.0)
+    """
+    value = k * resolution
+    short = round(value, 6)
+    # the reader allows 1e-9 cells of error over an extent: 1e-10 at each corner is safe
+    return (short if abs(short / resolution - k) < 1e-10 else value) + 0.0  # no -0.0
+
+
 def _bounds(extent, resolution: float, pad: float) -> tuple[float, float, float, float]:
     """Return the extent grown by ``pad`` with its corners on multiples of the resolution."""
     x0, y0, x1, y1 = extent
-    lo = [round(math.floor((v - pad) / resolution) * resolution, 6) for v in (x0, y0)]
-    hi = [round(math.ceil((v + pad) / resolution) * resolution, 6) for v in (x1, y1)]
+    lo = [_multiple(math.floor((v - pad) / resolution), resolution) for v in (x0, y0)]
+    hi = [_multiple(math.ceil((v + pad) / resolution), resolution) for v in (x1, y1)]
     return (lo[0], lo[1], hi[0], hi[1])
 
 
-def _base(lines, supports, obstacles, defaults: Defaults, bounds, resolution: float):
-    """Return the base's centre: beside the first tower of the first line with spans (else
-    the first support), behind it along the line if clear, else turning around it, at least
-    ``base_radius`` plus two cells beyond every safety radius."""
-    anchor = next((li.supports[0] for li in lines if li.supports), None) or supports[0]
-    line = next((li for li in lines if anchor in li.supports), None)
+@dataclass(frozen=True)
+class _Anchor:
+    """What the base is put beside: a point, the safety radius round it, the heading that
+    points away from its line, its name in messages and its feature."""
+
+    xy: tuple[float, float]
+    safety: float
+    heading: float
+    label: str
+    feature: Feature
+
+
+def _anchor(lines: list[_Line], supports: list[_Support]) -> _Anchor:
+    """Return the first tower of the first line that has one (else the first support, else
+    the first vertex of the first line: a line mapped without its towers)."""
+    first = next((li.supports[0] for li in lines if li.supports), None)
+    first = first or (supports[0] if supports else None)
+    if first is None:
+        (ax, ay), (bx, by) = lines[0].points[:2]
+        heading = math.atan2(ay - by, ax - bx)  # behind the line's start, off its end
+        return _Anchor(lines[0].points[0], lines[0].clearance, heading,
+                       f"the first vertex of {lines[0].name}", lines[0].feature)
+    line = next((li for li in lines if first in li.supports), None)
     heading = 0.0
     if line is not None:
         pts = np.asarray(line.points)
-        k = int(np.hypot(*(pts - anchor.xy).T).argmin())
+        k = int(np.hypot(*(pts - first.xy).T).argmin())
         other = pts[k + 1] if k + 1 < len(pts) else pts[k - 1]
-        heading = math.atan2(anchor.xy[1] - other[1], anchor.xy[0] - other[0])
+        heading = math.atan2(first.xy[1] - other[1], first.xy[0] - other[0])
+    return _Anchor(first.xy, first.safety, heading, first.name, first.feature)
+
+
+def _base(anchor: _Anchor, obstacles, defaults: Defaults, bounds, resolution: float):
+    """Return the base's centre: beside the anchor, behind it along its line if clear, else
+    turning around it, at least ``base_radius`` plus two cells beyond every safety radius."""
     need = defaults.base_radius + 2 * resolution + 1.0
     x0, y0, x1, y1 = bounds
     for ring in range(1, 6):
         dist = anchor.safety + need * ring
         for turn in range(16):
-            a = heading + (turn + 1) // 2 * (1 if turn % 2 else -1) * math.pi / 8
+            a = anchor.heading + (turn + 1) // 2 * (1 if turn % 2 else -1) * math.pi / 8
             c = (anchor.xy[0] + dist * math.cos(a), anchor.xy[1] + dist * math.sin(a))
             inside = x0 + need <= c[0] <= x1 - need and y0 + need <= c[1] <= y1 - need
             if inside and all(float(shapely.distance(Point(c), g)) >= r + need
                               for g, r in obstacles):
                 return c
     raise InputError(f"{anchor.feature.file}: {anchor.feature.source}: no clear place for "
-                     "the base beside the first tower; give the site more room")
+                     f"the base beside {anchor.label}; give the site more room")
 
 
 # ================================================================ the workspace as YAML
@@ -416,8 +470,18 @@ def _xy(p) -> list[float]:
     return [round(float(p[0]), 4) + 0.0, round(float(p[1]), 4) + 0.0]  # no -0.0
 
 
-def _comment(f: Feature) -> str:
-    return f"{f.source}, {Path(f.file).name}"
+def _comment(f: Feature, name: str | None = None) -> str:
+    """Return where a feature came from, with the name it was given when its AP ``name``
+    differs from it (the workspace has no other place for a display name).
+
+    >>> _comment(Feature({"name": "xor"}, None, "osm node 7", "7", "/a/site.osm"), "tower_xor")
+    'osm node 7, site.osm, named "xor"'
+    """
+    text = f"{f.source}, {Path(f.file).name}"
+    given = f.tags.get("name") or f.tags.get("ref")
+    if name is not None and given and given != name:
+        text += f", named {json.dumps(given, ensure_ascii=False)}"  # quoted, one line
+    return text
 
 
 def _spec(spans: list[_Span]) -> str:
@@ -434,7 +498,7 @@ def _items(lines, spans, supports, trees, areas, base_r) -> dict[str, list[tuple
     out: dict[str, list[tuple]] = {"lines": [], "inspections": [], "obstacles": []}
     for li in lines:
         out["lines"].append(({"name": li.name, "points": [_xy(p) for p in li.points],
-                              "clearance": li.clearance}, _comment(li.feature)))
+                              "clearance": li.clearance}, _comment(li.feature, li.name)))
     for sp in spans:
         length = LineString(sp.line.points).length
         lo, hi = sp.a.along[sp.line.name] / length, sp.b.along[sp.line.name] / length
@@ -447,14 +511,15 @@ def _items(lines, spans, supports, trees, areas, base_r) -> dict[str, list[tuple
                 + sp.b.feature.source))
     for s in supports:
         out["obstacles"].append(({"name": s.name, "center": _xy(s.xy), "radius": s.radius,
-                                  "safety_radius": round(s.safety, 4)}, _comment(s.feature)))
+                                  "safety_radius": round(s.safety, 4)},
+                                 _comment(s.feature, s.name)))
     for name, xy, radius, safety, f in trees:
         out["obstacles"].append(({"name": name, "center": _xy(xy), "radius": radius,
-                                  "safety_radius": safety}, _comment(f)))
+                                  "safety_radius": safety}, _comment(f, name)))
     for name, poly, buffer, f in areas:
         ring = shapely.get_coordinates(poly.exterior)[:-1]
         out["obstacles"].append(({"name": name, "polygon": [_xy(p) for p in ring],
-                                  "safety_buffer": buffer}, _comment(f)))
+                                  "safety_buffer": buffer}, _comment(f, name)))
     return out
 
 
@@ -501,13 +566,14 @@ def import_site(paths, origin=None, altitude: float | None = None,
     file and the feature; the workspace text is checked by the workspace reader before it is
     returned, so what :func:`write_site` writes always loads.
     """
+    from ltlplan.spec.formula import resolve_spec
     from ltlplan.workspace import workspace_from_dict
 
     kinds, skipped = _features([str(p) for p in paths])
     width = width or defaults.width
     # half the width is the most a corridor allows; a third lets the conservative labels
     # find whole cells along a corridor at any heading, so no refinement is needed
-    resolution = resolution or width / 3
+    resolution = resolution or _default_resolution(width)
     warnings: list[str] = []
     if resolution > width / 2:
         warnings.append(f"resolution {resolution:g} m is above half the corridor width "
@@ -518,6 +584,10 @@ def import_site(paths, origin=None, altitude: float | None = None,
     names.used.add("base")
     lines = _lines(kinds["line"], frame, names, table, warnings)
     supports = _supports(kinds["support"], frame, names, defaults)
+    if not lines and not supports:  # every line had fewer than two distinct points
+        f = kinds["line"][0]
+        raise InputError(f"{f.file}: {f.source}: the line has fewer than two distinct points "
+                         "and no tower or pole is given; nothing to import")
     _attach(lines, supports, defaults, table, warnings)
     spans = _spans(lines, names, defaults, standoff, width, warnings)
     trees = _trees(kinds["tree"], frame, names, defaults)
@@ -528,7 +598,8 @@ def import_site(paths, origin=None, altitude: float | None = None,
     obstacles = ([(LineString(li.points), li.clearance) for li in lines]
                  + [(Point(s.xy), s.safety) for s in supports]
                  + [(Point(t[1]), t[3]) for t in trees] + [(a[1], a[2]) for a in areas])
-    base = _base(lines, supports, obstacles, defaults, (x0, y0, x1, y1), resolution)
+    anchor = _anchor(lines, supports)
+    base = _base(anchor, obstacles, defaults, (x0, y0, x1, y1), resolution)
     head = {"version": 1, "name": Path(str(paths[0])).name.split(".")[0],
             "origin": {"lat": lat, "lon": lon, "alt": alt},
             "altitude": float(altitude if altitude is not None else defaults.altitude),
@@ -541,17 +612,19 @@ def import_site(paths, origin=None, altitude: float | None = None,
     lists = _items(lines, spans, supports, trees, areas, defaults.base_radius)
     lists["regions"] = [({"name": "base", "disc": {"center": _xy(base),
                                                    "radius": defaults.base_radius}},
-                         f"beside {(lines[0].supports or supports)[0].name}"
-                         if lines else "beside the first tower")]
+                         f"beside {anchor.label}")]
     header = [f"Imported by `ltlplan import` from {', '.join(Path(str(p)).name for p in paths)}",
               f"clearances: {table.standard} ({table.path})",
               "spec: every span's left corridor in line order, then base; the right ones are "
-              + "<line>_s<k>_right"]
+              + "<line>_s<k>_right" if spans else "spec: no span between two supports: base"]
     text = _render(head, lists, {"spec": _spec(spans)}, header)
     data = yaml.safe_load(text)
-    workspace_from_dict(data, "<imported workspace>")
-    counts = {"lines": len(lines), "towers": len(supports), "spans": len(spans),
-              "trees": len(trees), "areas": len(areas)}
+    # what check and plan read first: the names as APs and the spec, so that a name Spot
+    # cannot read is this function's bug, never the user's first `check`
+    resolve_spec(workspace_from_dict(data, "<imported workspace>"))
+    poles = sum(s.feature.tags.get("power") == "pole" for s in supports)
+    counts = {"lines": len(lines), "towers": len(supports) - poles, "poles": poles,
+              "spans": len(spans), "trees": len(trees), "areas": len(areas)}
     return ImportResult(text, data, counts, dict(skipped), tuple(warnings))
 
 
