@@ -480,7 +480,9 @@ def _simulate_rows(summary: dict, files: dict, runs: int, classification: str):
         rows.append(("outcomes", _fmt_value({k: n for k, n in summary["outcomes"].items() if n})))
     rows += [(key, _fmt_replans(summary[key]) if key == "replans" and runs == 1
               else _fmt_value(summary[key])) for key in keys if key in summary]
-    rows.append(("written", ", ".join([files["csv"], *files["plots"]])))
+    rows.append(("written", ", ".join(files["written"])))
+    if files["removed"]:
+        rows.append(("removed", ", ".join(files["removed"]) + " (left by an earlier run)"))
     return rows
 
 
@@ -531,13 +533,12 @@ def simulate(workspace, spec_file, formula, soft, out_dir, runs, seed, noise_sca
              no_plots, min_success, max_memory, as_json):
     """Fly the plan in closed loop. Exit 5 when fewer runs than --min-success succeed,
     1 infeasible or every run abandoned, else as check (0 feasible, 3 possibly)."""
-    from ltlplan.export.simulation import check_outputs, output_names
+    from ltlplan.export.simulation import check_outputs, figure_names, output_names
     from ltlplan.workspace import load_workspace
 
     ws = load_workspace(workspace)
-    figure_names = [] if no_plots else ["trajectory.png"] + (["timeseries.png"] if runs == 1
-                                                             else [])
-    check_outputs(out_dir, output_names(runs, figure_names,
+    figures = figure_names(runs, plots=not no_plots)
+    check_outputs(out_dir, output_names(runs, figures,
                                         ws.origin is not None and ws.altitude is not None))
     if _show_progress() and not _kernels_cached():
         _stderr("compiling the controller, once, about 30 s")
@@ -552,7 +553,7 @@ def simulate(workspace, spec_file, formula, soft, out_dir, runs, seed, noise_sca
     _warn(result.warnings)
     draw = {"trajectory.png": lambda p: save_trajectories(result, p),
             "timeseries.png": lambda p: save_timeseries(result, p)}
-    files = write_outputs(result, out_dir, [(name, draw[name]) for name in figure_names])
+    files = write_outputs(result, out_dir, [(name, draw[name]) for name in figures])
     summary = {**result.summary(), **files}
     if as_json:
         _print_json(summary)

@@ -1,10 +1,12 @@
 """Files of a simulation: trajectory CSV, per-run CSV, the tracked path's CSV, the flown
-GeoJSON and the figures the caller draws; all written together, atomically."""
+GeoJSON and the figures the caller draws; all written together, atomically, replacing an
+earlier simulation's files in the same folder."""
 
 from __future__ import annotations
 
 import csv
 import io
+import stat
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -123,10 +125,62 @@ def runs_csv(result: SimResult) -> str:
     return buf.getvalue()
 
 
+FIGURES = ("trajectory.png", "timeseries.png")
+
+
+def figure_names(runs: int, plots: bool = True) -> list[str]:
+    """Return the figures a simulation of ``runs`` rollouts draws (none without plots).
+
+    >>> figure_names(1), figure_names(5), figure_names(1, plots=False)
+    (['trajectory.png', 'timeseries.png'], ['trajectory.png'], [])
+    """
+    return [] if not plots else list(FIGURES[:1 if runs > 1 else 2])
+
+
 def output_names(runs: int, figures: Sequence[str], geographic: bool) -> list[str]:
-    """Return the names of the files a simulation writes into its folder."""
+    """Return the names of the files a simulation writes into its folder.
+
+    >>> output_names(5, ["trajectory.png"], False)
+    ['runs.csv', 'path.csv', 'trajectory.png']
+    """
     names = ["trajectory.csv" if runs == 1 else "runs.csv", "path.csv"]
     return names + (["trajectory.geojson"] if geographic else []) + list(figures)
+
+
+# Every name a simulation can write: what a reused folder may hold from an earlier run.
+OUTPUT_SET = frozenset(output_names(1, FIGURES, True) + output_names(2, FIGURES, True))
+
+
+def stale_outputs(out_dir: str | Path, names: Sequence[str]) -> list[Path]:
+    """Return the files of an earlier simulation in ``out_dir`` that writing ``names``
+    leaves behind: entries named in :data:`OUTPUT_SET` but not in ``names`` that are
+    regular files or symlinks (a symlink is removed as a link, its target untouched; a
+    folder, device or FIFO so named is not an output and stays), sorted by name."""
+    out = Path(out_dir)
+    found = []
+    for name in sorted(OUTPUT_SET.difference(names)):
+        entry = out / name
+        try:
+            mode = entry.lstat().st_mode
+        except FileNotFoundError:
+            continue
+        if stat.S_ISREG(mode) or stat.S_ISLNK(mode):
+            found.append(entry)
+    return found
+
+
+class _Replacing(Staging):
+    """Staging that also removes an earlier run's leftovers, only once every new file is in
+    place: a failure before :meth:`commit` leaves the folder as it was."""
+
+    def __init__(self, stale: Sequence[Path]) -> None:
+        super().__init__()
+        self._stale = list(stale)
+
+    def commit(self) -> None:
+        super().commit()
+        for entry in self._stale:
+            entry.unlink(missing_ok=True)
 
 
 def check_outputs(out_dir: str | Path, names: Sequence[str]) -> Path:
@@ -141,31 +195,45 @@ def check_outputs(out_dir: str | Path, names: Sequence[str]) -> Path:
 
 def write_outputs(result: SimResult, out_dir: str | Path,
                   figures: Sequence[tuple[str, Callable[[Path], object]]] = ()) -> dict:
-    """Write the simulation's files into ``out_dir``; return their paths by kind.
+    """Write the simulation's files into ``out_dir``; return their paths by kind, with
+    ``written`` every file written (in :func:`output_names`' order) and ``removed`` the
+    files of an earlier run it left behind (see :func:`stale_outputs`), now removed.
 
     ``figures`` are ``(file name, draw)`` pairs, ``draw(path)`` writing one figure (see
-    :mod:`ltlplan.plots`). Every file is complete before the first is renamed into place.
+    :mod:`ltlplan.plots`). Every file is complete before the first is renamed into place,
+    and the leftovers are removed after the last: a failure leaves the folder as it was.
+    Nothing else in the folder is touched.
     """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: -o: exists and is not a folder; name a folder")
     out.mkdir(parents=True, exist_ok=True)
-    files: dict = {"csv": None, "plots": []}
-    with Staging() as stage:
-        if len(result.metrics) == 1:
-            files["csv"] = str(stage.text(out / "trajectory.csv", trajectory_csv(result)))
-        else:
-            files["csv"] = str(stage.text(out / "runs.csv", runs_csv(result)))
-        files["path_csv"] = str(stage.text(out / "path.csv", path_csv(result)))
-        ws = result.workspace
-        if ws.origin is not None and ws.altitude is not None:
-            spec = MissionSpec(ws.origin, ws.altitude, ws.start[:2])
-            n = int(result.rollouts.steps[0])
-            files["geojson"] = str(stage.text(
-                out / "trajectory.geojson",
-                trajectory_geojson_text(result.rollouts.states[:n, 0, :2], spec)))
-        for name, draw in figures:
-            draw(stage.path(out / name))
-            files["plots"].append(str(out / name))
+    ws = result.workspace
+    geographic = ws.origin is not None and ws.altitude is not None
+    names = output_names(len(result.metrics), [name for name, _ in figures], geographic)
+    texts = {"trajectory.csv": trajectory_csv, "runs.csv": runs_csv, "path.csv": path_csv,
+             "trajectory.geojson": _geojson}
+    draws = dict(figures)
+    files: dict = {"csv": str(out / names[0]), "path_csv": str(out / "path.csv"), "plots": []}
+    if geographic:
+        files["geojson"] = str(out / "trajectory.geojson")
+    stale = stale_outputs(out, names)
+    with _Replacing(stale) as stage:
+        for name in names:
+            if name in draws:
+                draws[name](stage.path(out / name))
+                files["plots"].append(str(out / name))
+            else:
+                stage.text(out / name, texts[name](result))
         stage.commit()
+    files["removed"] = [str(entry) for entry in stale]
+    files["written"] = [str(out / name) for name in names]
     return files
+
+
+def _geojson(result: SimResult) -> str:
+    """The first rollout's flight as GeoJSON, on the workspace's origin."""
+    ws = result.workspace
+    spec = MissionSpec(ws.origin, ws.altitude, ws.start[:2])
+    n = int(result.rollouts.steps[0])
+    return trajectory_geojson_text(result.rollouts.states[:n, 0, :2], spec)
