@@ -7,12 +7,14 @@ local metres with pymap3d; formulas are judged by Spot.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import json
 import math
 import re
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pymap3d
@@ -20,11 +22,15 @@ import pytest
 import shapely
 import yaml
 from conftest import strict_json
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from ltlplan import robustness
+from ltlplan.geometry import segment_samples
 from ltlplan.interfaces import spot as spot_tool
-from ltlplan.planning import plan
+from ltlplan.planning import ending, plan
 from ltlplan.planning.ending import Ending, plan_ending
+from ltlplan.transys.grid import build_grid, cell_of
 from ltlplan.workspace import load_workspace, workspace_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -360,3 +366,149 @@ def test_an_autopilot_cutting_corners_within_the_acceptance_radius_keeps_the_rad
     if radius < 0.5:
         assert "acceptance radius" in proc.stderr
         assert cut(radius + 0.02) < 0
+
+
+# ---------------------------------------------------------------- the way home's own checks
+#
+# The way home is judged cell by cell and segment by segment on the windows round the shapes
+# (issue 18); these compare it with the whole grid and every sample, judged the plain way.
+
+# regions of every kind the invariants below name, and towers with lines to keep clear of
+JUDGED = {
+    **DETOUR,
+    "regions": [*DETOUR["regions"],
+                {"name": "zone", "polygon": [[5, 6], [9, 5.5], [8.5, 9], [6, 8.5]]},
+                {"name": "pad", "disc": {"center": [15, 2], "radius": 1.25}}],
+}
+INVARIANTS = ["G !obs & G !danger & F goal", "G !obs & G (zone -> danger) & F goal",
+              "G !obs & G !zone & G !pad & G F goal & G F base",
+              "G !obs & G (zone | pad | base | danger | goal) & F goal"]
+
+
+def _judge(data: dict, formula: str, inflate: float = 0.3):
+    ws = workspace_from_dict(data)
+    result = SimpleNamespace(workspace=ws, relaxed=False, aps=ws.aps, formula=formula)
+    return ending._Judge(result, inflate)
+
+
+def _random_site(rng) -> dict:
+    data = copy.deepcopy(JUDGED)
+    data["obstacles"] = [{"name": f"t{k}", "center": [float(v) for v in
+                                                       rng.uniform([3, 1], [17, 9])],
+                          "radius": 0.3, "safety_radius": float(rng.uniform(0.5, 1.2))}
+                         for k in range(4)]
+    data["grid"] = {"resolution": float(rng.choice([0.5, 0.25])),
+                    "connectivity": int(rng.choice([4, 8])),
+                    **({"labels": "center"} if rng.random() < 0.3 else {}),
+                    **({"mask": {"buffer": 3.0}} if rng.random() < 0.3 else {})}
+    return data
+
+
+def _letters_ok_every_sample(judge, p, qs) -> np.ndarray:
+    """The letters' verdict the plain way: every sample of every segment labelled by every
+    region (no box), one verdict per sample."""
+    pts, starts = segment_samples(np.asarray(p, dtype=float), qs, judge.step)
+    held = [r.shape.contains(pts) for r in judge.state_regions]
+    good = np.array([judge.letter_ok(sorted(r.name for r, h in zip(judge.state_regions, held)
+                                            if h[k])) for k in range(len(pts))], dtype=bool)
+    return np.logical_and.reduceat(good, starts)
+
+
+def _keeps_exactly(judge, p, qs, required: float) -> np.ndarray:
+    """Per segment, whether its exact distance to every obstacle keeps ``required``."""
+    return np.array([all(shapely.distance(shapely.LineString([p, q]), g) >= k + required
+                         for g, k in zip(judge.geoms, judge.keep_out)) for q in qs], dtype=bool)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_segment_checks_agree_with_every_sample_of_the_whole_segment(seed):
+    rng = np.random.default_rng(seed)
+    data = _random_site(rng)
+    judge = _judge(data, INVARIANTS[seed % len(INVARIANTS)])
+    boxes = np.array([r.shape.bounds for r in judge.state_regions])
+    # ends anywhere, on the regions' box corners and edges, and axis-parallel along them
+    on_edges = np.concatenate([boxes[:, :2], boxes[:, 2:], boxes[:, [0, 3]]])
+    verdicts = []
+    for p in [rng.uniform([0, 0], [20, 10]), on_edges[seed % len(on_edges)], (15.0, 2.0)]:
+        qs = np.concatenate([rng.uniform([0, 0], [20, 10], size=(24, 2)), on_edges,
+                             np.column_stack([on_edges[:, 0], np.full(len(on_edges), p[1])]),
+                             np.column_stack([np.full(len(on_edges), p[0]), on_edges[:, 1]]),
+                             [p]])
+        required = float(rng.uniform(0, 0.5))
+        letters = _letters_ok_every_sample(judge, p, qs)
+        got = ending._segments_ok(judge, p, qs, required)
+        assert got.tolist() == (letters & _keeps_exactly(judge, p, qs, required)).tolist()
+        verdicts += letters.tolist()
+    assert any(verdicts) and not all(verdicts)  # the letters decide some, both ways
+
+
+def _brute_force_cells(judge, required: float):
+    """The workspace's own grid and its allowed cells, judged plainly: every cell's letter
+    from that grid, every centre measured exactly against every obstacle."""
+    grid = build_grid(judge.ws, judge.relaxed)
+    names = {r.name for r in judge.state_regions}
+    ok = np.array([judge.letter_ok(sorted(names & grid.label_sets[i]))
+                   for i in grid.label_ids], dtype=bool)
+    for o, k in zip(judge.ws.obstacles, judge.keep_out):
+        ok &= o.distance(grid.centers()) - k - required >= 0
+    return grid, ok
+
+
+def _brute_force_way(judge, start_xy, home_xy, required: float):
+    """The shortest way over the whole grid built the plain way (:func:`_brute_force_cells`,
+    every move measured exactly against every obstacle), by scipy's Dijkstra as the way
+    home's search was first written."""
+    grid, ok = _brute_force_cells(judge, required)
+    cells = grid.centers()
+    rows, cols, weights = [], [], []
+    i, j = np.arange(grid.num_cells) % grid.nx, np.arange(grid.num_cells) // grid.nx
+    for di, dj, w in grid.moves[1:]:  # the hover first
+        inside = (0 <= i + di) & (i + di < grid.nx) & (0 <= j + dj) & (j + dj < grid.ny)
+        src = np.flatnonzero(inside & ok)
+        dst = src + dj * grid.nx + di
+        src, dst = src[ok[dst]], dst[ok[dst]]
+        segs = shapely.linestrings(np.stack([cells[src], cells[dst]], axis=1))
+        keep = np.ones(len(src), dtype=bool)
+        for g, k in zip(judge.geoms, judge.keep_out):
+            keep &= shapely.distance(segs, g) >= k + required
+        rows += src[keep].tolist()
+        cols += dst[keep].tolist()
+        weights += [w] * int(keep.sum())
+    s, t = cell_of(judge.ws, *start_xy), cell_of(judge.ws, *home_xy)
+    if not (ok[s] and ok[t]):
+        return None
+    graph = csr_matrix((weights, (rows, cols)), shape=(grid.num_cells,) * 2)
+    _, pred = dijkstra(graph, indices=s, return_predecessors=True)
+    if t != s and pred[t] < 0:
+        return None
+    path = [t]
+    while path[-1] != s:
+        path.append(int(pred[path[-1]]))
+    return [tuple(c) for c in cells[path[::-1]].tolist()]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_way_home_is_the_shortest_way_over_the_whole_grid_judged_plainly(
+        seed, monkeypatch):
+    """The same way, cell for cell, by scipy over the moves' matrix and by the compiled
+    search of large grids, as over the whole grid measured plainly (ties included)."""
+    rng = np.random.default_rng(100 + seed)
+    data = _random_site(rng)
+    judge = _judge(data, INVARIANTS[seed % len(INVARIANTS)])
+    found = 0
+    for k in range(5):
+        required = float(rng.uniform(0, 0.4))
+        grid, ok = _brute_force_cells(judge, required)
+        # ends in allowed cells, near each other (the last pair anywhere)
+        free = grid.centers(np.flatnonzero(ok))
+        a = free[rng.integers(len(free))] + rng.uniform(-0.2, 0.2, 2) * grid.resolution
+        b = free[rng.choice(np.flatnonzero(np.hypot(*(free - a).T) < 8))]
+        if k == 4:
+            a, b = rng.uniform([0, 0], [20, 10], size=(2, 2))
+        a, b = tuple(a.tolist()), tuple(b.tolist())
+        want = _brute_force_way(judge, a, b, required)
+        for compiled_from in (math.inf, 0):
+            monkeypatch.setattr(ending, "COMPILED_FROM", compiled_from)
+            assert ending._grid_way(judge, a, b, required) == want
+        found += want is not None and len(want) > 3
+    assert found  # some way of several cells was compared

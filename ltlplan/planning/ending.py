@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from typing import TYPE_CHECKING
 
@@ -35,10 +35,10 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from ltlplan import robustness
-from ltlplan.geometry import label_matrix, segment_samples
+from ltlplan.geometry import GridCentres
 from ltlplan.interfaces import spot as spot_tool
 from ltlplan.paths.verify import path_clearance, path_letters
-from ltlplan.transys.grid import build_grid, cell_of
+from ltlplan.transys.grid import build_grid, cell_of, mask_cells
 
 if TYPE_CHECKING:
     from ltlplan.planning.result import PlanResult
@@ -49,6 +49,9 @@ MIN_ACCEPTANCE = 0.5
 #: The least acceptance radius written when corner cuts force it down (metres).
 MIN_CUT = 0.01
 _SHORTCUT_CHUNK = 16  # shortcut candidates judged per call
+#: Grids of this many cells and more search the way home compiled (numba, loaded then), the
+#: smaller ones with scipy over a matrix of their moves: the same search, the same way home.
+COMPILED_FROM = 200_000
 
 
 @dataclass(frozen=True)
@@ -270,24 +273,76 @@ def _keep(judge: _Judge, segs, required: float) -> np.ndarray:
     return ok
 
 
-def _edges(judge: _Judge, grid, ok: np.ndarray, slack: np.ndarray, required: float):
-    """The grid's moves between allowed cells that keep ``required`` all along (exactly,
-    shapely, where a centre is too near an obstacle for its own distance to decide), as a
-    CSR matrix built row by row (each cell's moves in a fixed order)."""
+def _steps(grid) -> list[tuple[int, int, float]]:
+    """The grid's moves but the hover, in its order: bit m of :func:`_cut_moves` is move m."""
+    return [(di, dj, w) for di, dj, w in grid.moves if (di, dj) != (0, 0)]
+
+
+def _way_grid(judge: _Judge):
+    """Return the grid the way home is searched on and its cells' verdicts on the
+    propositional invariants (bool per cell).
+
+    Only the invariants' regions are labelled: a cell's letter restricted to them is the
+    one the workspace's whole grid gives it (labels are per AP; a mask's left-out cells
+    carry no region, as there), and the obstacles only decide the clearance, which
+    :func:`_cell_slack` and :func:`_cut_moves` measure on their own windows.
+    """
+    ws = judge.ws
+    grid = build_grid(replace(ws, obstacles=(), regions=tuple(judge.state_regions),
+                              mask_buffer=None), judge.relaxed)
+    if judge.state is None or not judge.state_regions:
+        return grid, np.ones(grid.num_cells, dtype=bool)
+    verdict = np.array([judge.letter_ok(sorted(s)) for s in grid.label_sets], dtype=bool)
+    ok = verdict[grid.label_ids]
+    if ws.mask_buffer is not None:
+        centres = GridCentres(grid.nx, grid.ny, grid.xmin, grid.ymin, grid.resolution)
+        ok[~mask_cells(ws, centres, ws.mask_buffer)] = judge.letter_ok(())
+    return grid, ok
+
+
+def _cut_moves(judge: _Judge, grid, ok: np.ndarray, slack: np.ndarray,
+               required: float) -> np.ndarray:
+    """Per cell, bit m set where move m (:func:`_steps`, at most 8) joins two allowed cells
+    but comes nearer an obstacle than its radius and ``required``.
+
+    Only moves with an end whose centre's slack is below half the move's length can (a
+    point of the move is at most that far from one of its ends): those are judged by
+    exact distances (:func:`_keep`), each from its own cell, the others are kept.
+    """
+    cut = np.zeros(grid.num_cells, dtype=np.uint8)
+    steps = _steps(grid)
+    if not judge.geoms or not steps:
+        return cut
+    nx, ny = grid.nx, grid.ny
+    # an allowed move's ends are allowed cells
+    close = np.flatnonzero((slack < max(w for _, _, w in steps) / 2) & ok)
+    for m, (di, dj, w) in enumerate(steps):
+        ends = close[slack[close] < w / 2]
+        i, j = ends % nx, ends // nx
+        # the moves out of such a cell and into it, kept inside the grid
+        src_i, src_j = np.concatenate([i, i - di]), np.concatenate([j, j - dj])
+        inside = ((0 <= src_i) & (src_i < nx) & (0 <= src_j) & (src_j < ny)
+                  & (0 <= src_i + di) & (src_i + di < nx) & (0 <= src_j + dj)
+                  & (src_j + dj < ny))
+        src = np.unique(src_j[inside] * nx + src_i[inside])
+        src = src[ok[src] & ok[src + dj * nx + di]]
+        dst = src + dj * nx + di
+        if len(src):
+            segs = shapely.linestrings(np.stack([grid.centers(src), grid.centers(dst)],
+                                                axis=1))
+            cut[src[~_keep(judge, segs, required)]] |= np.uint8(1 << m)
+    return cut
+
+
+def _edges(grid, ok: np.ndarray, cut: np.ndarray):
+    """The grid's moves between allowed cells that :func:`_cut_moves` keeps, as a CSR
+    matrix built row by row (each cell's moves in a fixed order)."""
     shape = (grid.ny, grid.nx)
-    ok2, slack2 = ok.reshape(shape), slack.reshape(shape)
-    moves = [(di, dj, w) for di, dj, w in grid.moves if (di, dj) != (0, 0)]
+    ok2 = ok.reshape(shape)
+    moves = _steps(grid)
     allowed = np.zeros((grid.num_cells, len(moves)), dtype=bool)
-    for m, (di, dj, w) in enumerate(moves):
-        fine = (ok2 & _shifted(ok2, di, dj, False)).ravel()
-        # a point of the move is at most w / 2 from one of its ends
-        near = np.minimum(slack2, _shifted(slack2, di, dj, np.inf)).ravel() < w / 2
-        band = np.flatnonzero(fine & near)
-        if len(band):
-            segs = shapely.linestrings(np.stack(
-                [grid.centers(band), grid.centers(band + dj * grid.nx + di)], axis=1))
-            fine[band[~_keep(judge, segs, required)]] = False
-        allowed[:, m] = fine
+    for m, (di, dj, _) in enumerate(moves):
+        allowed[:, m] = (ok2 & _shifted(ok2, di, dj, False)).ravel() & ((cut >> m) & 1 == 0)
     src, m = np.nonzero(allowed)  # row-major: sorted by source cell
     offsets = np.array([dj * grid.nx + di for di, dj, _ in moves])
     weights = np.array([w for _, _, w in moves])
@@ -296,30 +351,174 @@ def _edges(judge: _Judge, grid, ok: np.ndarray, slack: np.ndarray, required: flo
                       shape=(grid.num_cells, grid.num_cells))
 
 
+_FOUND, _GROW, _UNREACHED = 0, 1, 2
+
+
+def _way_search(nx, ny, ok, cut, mdi, mdj, mw, target, hk, hv, hn, dist, pred):
+    """Dijkstra over the grid's allowed moves from the cells on the heap (``hk`` keys,
+    ``hv`` cells, ``hn[0]`` entries) into ``dist`` / ``pred``, until ``target`` is settled
+    (returns _FOUND), the heap could overflow (_GROW: grow it and call again, the search
+    resumes) or nothing is left (_UNREACHED).
+
+    A binary heap on (least distance, then greatest cell), entries superseded by a shorter
+    distance skipped when popped, a move taken when it is strictly shorter: the order of
+    scipy's ``dijkstra``, so each settled cell has the predecessor scipy gives it. Compiled
+    by :func:`_compiled_search`.
+    """
+    def first(ka, va, kb, vb):  # does entry a leave the heap before entry b?
+        return ka < kb or (ka == kb and va > vb)
+
+    n, nm = hn[0], mdi.shape[0]
+    while 0 < n <= hk.shape[0] - nm:  # room for the moves of the cell popped
+        d, u = hk[0], hv[0]
+        n -= 1
+        kk, vv = hk[n], hv[n]  # the last entry sifts down from the root
+        pos = 0
+        while 2 * pos + 1 < n:
+            c = 2 * pos + 1
+            if c + 1 < n and first(hk[c + 1], hv[c + 1], hk[c], hv[c]):
+                c += 1
+            if not first(hk[c], hv[c], kk, vv):
+                break
+            hk[pos], hv[pos] = hk[c], hv[c]
+            pos = c
+        hk[pos], hv[pos] = kk, vv
+        if d > dist[u]:
+            continue
+        if u == target:
+            hn[0] = n
+            return _FOUND
+        j = u // nx
+        i = u - j * nx
+        for m in range(nm):
+            ii, jj = i + mdi[m], j + mdj[m]
+            if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
+                continue
+            v = jj * nx + ii
+            nd = d + mw[m]
+            if not ok[v] or (cut[u] >> m) & 1 or dist[v] <= nd:
+                continue
+            dist[v], pred[v] = nd, u
+            pos = n  # a new entry sifts up from the end
+            n += 1
+            while pos > 0 and first(nd, v, hk[(pos - 1) // 2], hv[(pos - 1) // 2]):
+                hk[pos], hv[pos] = hk[(pos - 1) // 2], hv[(pos - 1) // 2]
+                pos = (pos - 1) // 2
+            hk[pos], hv[pos] = nd, v
+    hn[0] = n
+    return _GROW if n else _UNREACHED
+
+
+@cache
+def _compiled_search():
+    """:func:`_way_search` compiled (numba is imported here: only large grids use it)."""
+    from numba import njit
+
+    from ltlplan.geometry.compiled import JIT_OPTIONS
+
+    return njit(**JIT_OPTIONS)(_way_search)
+
+
+def _predecessors(grid, ok: np.ndarray, cut: np.ndarray, s: int, t: int):
+    """Return per cell its predecessor on a shortest way from ``s`` (valid on that way to
+    ``t``), or None when ``t`` cannot be reached: scipy's Dijkstra over the CSR moves below
+    :data:`COMPILED_FROM` cells, :func:`_way_search` from there (the same predecessors,
+    without a matrix of every move, and stopping at ``t``)."""
+    if grid.num_cells < COMPILED_FROM:
+        _, pred = dijkstra(_edges(grid, ok, cut), directed=True, indices=s,
+                           return_predecessors=True)
+        return None if t != s and pred[t] < 0 else pred
+    steps = _steps(grid)
+    mdi, mdj = (np.array([mv[k] for mv in steps], dtype=np.int64) for k in (0, 1))
+    mw = np.array([w for _, _, w in steps], dtype=float)
+    dist = np.full(grid.num_cells, np.inf)
+    dist[s] = 0.0
+    pred = np.empty(grid.num_cells, dtype=np.int64)  # read only along the way found
+    hk, hv, hn = np.zeros(4096), np.full(4096, s, dtype=np.int64), np.ones(1, dtype=np.int64)
+    search = _compiled_search()
+    while (status := search(grid.nx, grid.ny, ok, cut, mdi, mdj, mw, t, hk, hv, hn, dist,
+                            pred)) == _GROW:
+        hk, hv = np.concatenate([hk, hk]), np.concatenate([hv, hv])
+    return pred if status == _FOUND else None
+
+
 def _grid_way(judge: _Judge, start_xy, home_xy, required: float):
     """Return the cell centres of a shortest way from ``start_xy`` to ``home_xy`` that keeps
     ``required`` and the propositional invariants, or None."""
-    grid = build_grid(judge.ws, judge.relaxed)
-    ok = np.ones(grid.num_cells, dtype=bool)
-    if judge.state is not None and judge.state_regions:
-        # obstacle APs never hold where the clearance does: judge the regions' part only
-        names = {r.name for r in judge.state_regions}
-        parts = [tuple(sorted(names & s)) for s in grid.label_sets]
-        verdict = {p: judge.letter_ok(p) for p in set(parts)}
-        ok &= np.array([verdict[p] for p in parts], dtype=bool)[grid.label_ids]
+    grid, ok = _way_grid(judge)
     slack = _cell_slack(judge, grid, required)
     ok &= slack >= 0
     s, t = cell_of(judge.ws, *start_xy), cell_of(judge.ws, *home_xy)
     if not (ok[s] and ok[t]):
         return None
-    graph = _edges(judge, grid, ok, slack, required)
-    _, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
-    if t != s and pred[t] < 0:
+    pred = _predecessors(grid, ok, _cut_moves(judge, grid, ok, slack, required), s, t)
+    if pred is None:
         return None
     path = [t]
     while path[-1] != s:
         path.append(int(pred[path[-1]]))
-    return [tuple(map(float, c)) for c in grid.centers(path[::-1])]
+    return [tuple(c) for c in grid.centers(path[::-1]).tolist()]
+
+
+def _box_samples(p: np.ndarray, qs: np.ndarray, counts: np.ndarray, box):
+    """Return (segment, index, point) of the samples in ``box`` (closed) of the segments
+    from ``p`` to the rows of ``qs``, sampled as :func:`~ltlplan.geometry.segment_samples`
+    does (``counts`` points each, the same arithmetic, so the same points), computing only
+    the samples of the span the box clips from each segment, two more either side for the
+    rounding of the clip: the box test itself decides, as ``segment_samples`` then
+    :func:`~ltlplan.geometry.label_sets_sparse` would."""
+    d = qs - p
+    lo, hi = np.zeros(len(qs)), np.ones(len(qs))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for a in (0, 1):
+            t0, t1 = (box[a] - p[a]) / d[:, a], (box[a + 2] - p[a]) / d[:, a]
+            flat = d[:, a] == 0
+            within = box[a] <= p[a] <= box[a + 2]
+            lo = np.maximum(lo, np.where(flat, -np.inf if within else np.inf,
+                                         np.minimum(t0, t1)))
+            hi = np.minimum(hi, np.where(flat, np.inf if within else -np.inf,
+                                         np.maximum(t0, t1)))
+    last = counts - 1
+    k0 = np.maximum(0, np.floor(np.clip(lo, -1, 2) * last).astype(np.int64) - 2)
+    k1 = np.minimum(last, np.ceil(np.clip(hi, -1, 2) * last).astype(np.int64) + 2)
+    span = np.maximum(0, k1 - k0 + 1)
+    seg = np.repeat(np.arange(len(qs)), span)
+    k = k0[seg] + np.arange(len(seg)) - np.repeat(np.cumsum(span) - span, span)
+    pts = p + (k / last[seg])[:, None] * (qs[seg] - p)
+    held = ((pts[:, 0] >= box[0]) & (pts[:, 1] >= box[1]) & (pts[:, 0] <= box[2])
+            & (pts[:, 1] <= box[3]))
+    return seg[held], k[held], pts[held]
+
+
+def _letters_ok(judge: _Judge, p, qs: np.ndarray) -> np.ndarray:
+    """Per segment from ``p`` to a row of ``qs``: do the letters of its samples (at most
+    ``judge.step`` apart, ends included) satisfy the propositional invariants?
+
+    Each region is tested on the samples in its own box only; a sample in none has the
+    empty letter."""
+    p = np.asarray(p, dtype=float)
+    # as segment_samples: the ends and at most step apart
+    counts = np.maximum(2, np.ceil(np.hypot(*(qs - p).T) / judge.step).astype(int) + 1)
+    starts = np.cumsum(counts) - counts
+    regions = sorted(judge.state_regions, key=lambda r: r.name)
+    hits = []
+    for r in regions:
+        seg, k, pts = _box_samples(p, qs, counts, r.shape.bounds)
+        hits.append((starts[seg] + k)[r.shape.contains(pts)] if len(pts) else seg)
+    ok = np.ones(len(qs), dtype=bool)
+    held = np.unique(np.concatenate(hits))
+    owner = np.searchsorted(starts, held, side="right") - 1
+    if len(held):
+        found = np.zeros((len(held), len(regions)), dtype=bool)
+        for b, h in enumerate(hits):
+            found[np.searchsorted(held, h), b] = True
+        rows, inverse = np.unique(found, axis=0, return_inverse=True)
+        good = np.array([judge.letter_ok([r.name for r, on in zip(regions, row, strict=True)
+                                          if on]) for row in rows], dtype=bool)
+        ok[owner[~good[inverse.ravel()]]] = False
+    if not judge.letter_ok(()):  # a sample in no region breaks the invariants
+        ok &= np.bincount(owner, minlength=len(qs)) == counts
+    return ok
 
 
 def _segments_ok(judge: _Judge, p, qs: np.ndarray, required: float) -> np.ndarray:
@@ -328,12 +527,7 @@ def _segments_ok(judge: _Judge, p, qs: np.ndarray, required: float) -> np.ndarra
     segs = shapely.linestrings(np.stack([np.broadcast_to(p, qs.shape), qs], axis=1))
     ok = _keep(judge, segs, required)
     if judge.state is not None and judge.state_regions:
-        pts, starts = segment_samples(np.asarray(p, dtype=float), qs, judge.step)
-        aps, found = label_matrix([], judge.state_regions, pts)
-        rows, inverse = np.unique(found, axis=0, return_inverse=True)
-        good = np.array([judge.letter_ok([a for a, on in zip(aps, row, strict=True) if on])
-                         for row in rows], dtype=bool)[inverse.ravel()]
-        ok &= np.logical_and.reduceat(good, starts)
+        ok &= _letters_ok(judge, p, qs)
     return ok
 
 
