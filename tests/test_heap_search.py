@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra as scipy_dijkstra
 
-from ltlplan.synth.heap import Csr, dijkstra
+from ltlplan.synth.heap import dijkstra
+from ltlplan.transys.csr import Csr
 
 
 @st.composite

@@ -1,4 +1,4 @@
-"""The product of the grid and a Büchi automaton, as a sparse matrix over integer states.
+"""The product of the grid and a Büchi automaton, as CSR arrays over integer states.
 
 State ``cell * Q + q``; an edge (c, q) -> (c', q') exists when c -> c' is a grid move and the
 automaton edge q -> q' is enabled by the labels of c (read on the move out of c, as in the
@@ -9,22 +9,38 @@ automaton edge and move.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
 
 from ltlplan.spec.automaton import Automaton
+from ltlplan.transys.csr import Csr
 from ltlplan.transys.grid import GridTS
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
 
 
 @dataclass(frozen=True)
 class Product:
-    """The product graph: ``matrix[s, t]`` is the weight of the move s -> t (0 for hover)."""
+    """The product graph: ``csr`` holds the move s -> t with its weight (0 for hover);
+    :attr:`matrix` is the same as a scipy matrix, made when first asked for (a small
+    product's search needs no scipy, which costs more to load than it takes)."""
 
     grid: GridTS
     buchi: Automaton
-    matrix: sp.csr_matrix
+    csr: Csr
     enabled: np.ndarray  # (num automaton edges, num cells) bool
+
+    @cached_property
+    def matrix(self) -> sp.csr_matrix:
+        """The product as a scipy CSR matrix: ``matrix[s, t]`` is the weight of s -> t."""
+        import scipy.sparse as sp
+
+        g = self.csr
+        # explicit zeros (hover) are edges for scipy.sparse.csgraph; never eliminate them
+        return sp.csr_matrix((g.data, g.indices, g.indptr), shape=(g.n, g.n))
 
     @property
     def num_q(self) -> int:
@@ -70,8 +86,8 @@ def build_product(grid: GridTS, buchi: Automaton) -> Product:
     >>> ws = workspace_from_dict({"bounds": {"x": [0, 2], "y": [0, 1]},
     ...     "grid": {"resolution": 1, "connectivity": 4}, "start": {"x": 0.5, "y": 0.5}})
     >>> p = build_product(build_grid(ws), buchi("G !obs"))
-    >>> p.matrix.shape, p.matrix.nnz
-    ((2, 2), 4)
+    >>> p.csr.n, p.csr.nnz, p.matrix.shape
+    (2, 4, (2, 2))
     """
     q_count = buchi.num_states
     n_cells = grid.num_cells
@@ -118,6 +134,4 @@ def build_product(grid: GridTS, buchi: Automaton) -> Product:
         pos = (b0[:, None] + move_rank[:, c].T.astype(index_dtype))[ok]
         indices[pos] = ((c[:, None] + shifts[None, :]) * q_count + dst)[ok]
         data[pos] = np.broadcast_to(weights, ok.shape)[ok]
-    # explicit zeros (hover) are edges for scipy.sparse.csgraph; never eliminate them
-    matrix = sp.csr_matrix((data, indices, indptr), shape=(n, n))
-    return Product(grid=grid, buchi=buchi, matrix=matrix, enabled=enabled)
+    return Product(grid=grid, buchi=buchi, csr=Csr(indptr, indices, data, n), enabled=enabled)
