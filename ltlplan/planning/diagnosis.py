@@ -10,8 +10,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import breadth_first_order
 
 from ltlplan.interfaces import spot as spot_tool
 from ltlplan.spec.automaton import Automaton
@@ -67,6 +65,10 @@ def _free_component(grid: GridTS, free: np.ndarray, seeds: np.ndarray) -> np.nda
     seeds = seeds[free[seeds]]
     row = np.concatenate(rows + [np.full(len(seeds), super_source)])
     col = np.concatenate(cols + [seeds])
+    # here, not at the top: a check that needs no diagnosis should not load scipy's graphs
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
     adj = csr_matrix((np.ones(len(row)), (row, col)), shape=(n + 1, n + 1))
     order = breadth_first_order(adj, super_source, directed=True, return_predecessors=False)
     mask = np.zeros(n + 1, dtype=bool)
