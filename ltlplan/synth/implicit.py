@@ -38,10 +38,11 @@ from numba import njit
 
 from ltlplan.geometry.compiled import JIT_OPTIONS
 from ltlplan.spec.automaton import Automaton
-from ltlplan.synth.lasso import Lasso, SearchStats, predecessor_path
+from ltlplan.synth.lasso import Lasso, ScalarBackend
+from ltlplan.synth.search import SearchStats, predecessor_path, search_lasso
 from ltlplan.transys.grid import GridTS
 
-__all__ = ["optimal_lasso_implicit", "product_edges", "state_bytes", "warm_up"]
+__all__ = ["ImplicitBackend", "optimal_lasso_implicit", "product_edges", "state_bytes", "warm_up"]
 
 _UNSEEN = -1  # predecessor of a state no search has reached
 _FLOODED = -2  # predecessor of a state only the reachability count reached
@@ -585,11 +586,77 @@ def warm_up() -> None:
     _moves_per_label(t.labels, t.nl, t.nx, t.ny, t.mdi, t.mdj)
 
 
+class ImplicitBackend(ScalarBackend):
+    """The lasso search's searches as the compiled kernels over the implicit product (see the
+    module's docstring): the prefix search stops at the first hover loop, the reversed search
+    at the largest budget a cheaper candidate has left, cycle searches are A*."""
+
+    name = "implicit"
+
+    def __init__(self, grid: GridTS, automaton: Automaton, enabled_by_label=None) -> None:
+        self.t = _Tables(grid, automaton, _enabled(grid, automaton, enabled_by_label))
+        self.n = grid.num_cells * self.t.nq
+        self.initial = grid.start * self.t.nq + automaton.initial
+        self._hover = -1
+        self._radius = math.inf
+        self._cycle_arrays: tuple[np.ndarray, np.ndarray] | None = None
+
+    @classmethod
+    def of(cls, grid: GridTS, automaton: Automaton, product=None) -> ImplicitBackend:
+        return cls(grid, automaton)  # a CSR product, if built, is not read
+
+    def search_prefix(self) -> tuple[int, int]:
+        t = self.t
+        self.dist = np.full(self.n, np.inf)
+        self.pred = np.full(self.n, _UNSEEN, dtype=_index_dtype(self.n))
+        self._hover, front = _prefix(t, self.initial, self.dist, self.pred)
+        if self._hover >= 0:
+            _flood_from(t, front, self.dist, self.pred)
+        del front
+        reached, reached_accepting = _count(self.dist, self.pred, t.nq, t.accepting)
+        return int(reached), int(reached_accepting)
+
+    def hover(self) -> int | None:
+        return None if self._hover < 0 else int(self._hover)
+
+    def candidates(self, below: float | None) -> np.ndarray:
+        """The accepting states below ``below`` by distance (ties by state number, as the CSR
+        backend orders them)."""
+        below = math.inf if below is None else below
+        t, dist = self.t, self.dist
+        cols = [np.flatnonzero(dist[q::t.nq] < below) * t.nq + q
+                for q in np.flatnonzero(t.accepting)]
+        cands = np.sort(np.concatenate(cols)) if cols else np.zeros(0, dtype=np.int64)
+        return cands[np.argsort(dist[cands], kind="stable")]
+
+    def closing_bounds(self, candidates: np.ndarray, best: float | None, alpha: float):
+        """The reversed search goes no farther than the largest budget any candidate has
+        left (the radius, also the cap of the cycle searches' heuristic)."""
+        if best is not None and alpha > 0:
+            self._radius = float(np.max((best - self.dist[candidates]) / alpha))
+        self._back, back_pred = _reverse(self.t, candidates, self._radius, self.dist,
+                                         self.pred)
+        bounds, via = _closing_bounds(candidates, *self.t.forward, self.t.mw, self._back)
+        return bounds, via, back_pred
+
+    def cycle(self, a: int, budget: float) -> tuple[list[int], float] | None:
+        """With a recurrence formula the initial state is often accepting and often on no
+        cycle, which only a search of everything reachable shows: the prefix search is that
+        search when it ran to the end (no hover loop stopped it)."""
+        if a == self.initial and self._hover < 0:
+            return _cycle_through_init(self.t, a, self.dist, self.pred, budget)
+        if self._cycle_arrays is None:  # 12 bytes a state: only when a search needs them
+            self._cycle_arrays = (np.full(self.n, np.inf),
+                                  np.full(self.n, _UNSEEN, dtype=self.pred.dtype))
+        return _one_cycle(self.t, a, budget, self._back, self._radius, *self._cycle_arrays)
+
+
 def optimal_lasso_implicit(grid: GridTS, automaton: Automaton, alpha: float = 1.0,
                            enabled_by_label=None) -> tuple[Lasso | None, SearchStats]:
     """Return the accepting lasso of least ``prefix + alpha * suffix`` cost, or None, with
     the search's statistics: what :func:`~ltlplan.synth.lasso.optimal_lasso` returns on
-    ``build_product(grid, automaton)``, at the same cost, without building the product.
+    ``build_product(grid, automaton)``, at the same cost, without building the product
+    (:func:`~ltlplan.synth.search.search_lasso` by the ``"implicit"`` backend).
 
     ``enabled_by_label`` (automaton edges x label sets, bool) defaults to
     ``automaton.enabled(grid.label_sets)``, as the CSR product reads it;
@@ -607,90 +674,7 @@ def optimal_lasso_implicit(grid: GridTS, automaton: Automaton, alpha: float = 1.
     >>> lasso.prefix_cost, lasso.suffix_cost, stats.cycle_searches
     (2.0, 2.0, 0)
     """
-    if alpha < 0 or not math.isfinite(alpha):
-        raise ValueError("alpha must be a finite number >= 0")
-    t = _Tables(grid, automaton, _enabled(grid, automaton, enabled_by_label))
-    n = grid.num_cells * t.nq
-    dist = np.full(n, np.inf)
-    pred = np.full(n, _UNSEEN, dtype=_index_dtype(n))
-    init = grid.start * t.nq + automaton.initial
-    hover, front = _prefix(t, init, dist, pred)
-    if hover >= 0:
-        _flood_from(t, front, dist, pred)
-    del front
-    reached, reached_accepting = _count(dist, pred, t.nq, t.accepting)
-    best = None if hover < 0 else (float(dist[hover]), int(hover), [int(hover)], 0.0)
-    cands = _candidates(dist, t, math.inf if best is None else best[0])
-    best, searches = _settle_cycles(t, cands, dist, pred, alpha, best, init)
-    stats = SearchStats(int(reached), int(reached_accepting), searches)
-    if best is None:
-        return None, stats
-    _, a, cycle, cycle_cost = best
-    prefix = predecessor_path(pred, init, a)[:-1]
-    return Lasso(tuple(prefix), tuple(cycle), float(dist[a]), float(cycle_cost), alpha), stats
-
-
-def _candidates(dist: np.ndarray, t: _Tables, below: float) -> np.ndarray:
-    """Return the accepting states with a distance below ``below``, by distance (ties by
-    state number, as the CSR path orders them)."""
-    cols = [np.flatnonzero(dist[q::t.nq] < below) * t.nq + q
-            for q in np.flatnonzero(t.accepting)]
-    cands = np.sort(np.concatenate(cols)) if cols else np.zeros(0, dtype=np.int64)
-    return cands[np.argsort(dist[cands], kind="stable")]
-
-
-def _settle_cycles(t: _Tables, cands: np.ndarray, dist: np.ndarray, pred: np.ndarray,
-                   alpha: float, best, init: int):
-    """Return (best lasso as (total, state, cycle, cycle cost) or None, cycle searches run):
-    the candidates in order of their bound, exact bounds taken as they are, the others by
-    their own bounded cycle search (see :func:`~ltlplan.synth.lasso.optimal_lasso`). The
-    initial state's cycle search is the prefix search itself when that one ran to the end
-    (``best`` is None): with a recurrence formula the initial state is often accepting and
-    often on no cycle, which only a search of everything reachable would otherwise show."""
-    if len(cands) == 0:
-        return best, 0
-    radius = math.inf
-    if best is not None and alpha > 0:
-        radius = float(np.max((best[0] - dist[cands]) / alpha))
-    back, back_pred = _reverse(t, cands, radius, dist, pred)
-    bounds, via = _closing_bounds(cands, *t.forward, t.mw, back)
-    with np.errstate(invalid="ignore"):  # 0 * inf where alpha = 0: no cycle, never taken
-        totals = dist[cands] + alpha * bounds
-    complete = best is None
-    cycle_arrays = None
-    searches = 0
-    for k in np.argsort(totals, kind="stable"):
-        a = int(cands[k])
-        if not np.isfinite(totals[k]) or (best is not None and totals[k] >= best[0]):
-            break
-        way = _to_source(back_pred, int(via[k]))
-        if way[-1] == a:
-            cycle, cycle_cost = [a, *way[:-1]], float(bounds[k])
-        else:
-            budget = math.inf if (best is None or alpha == 0) else (best[0] - dist[a]) / alpha
-            if a == init and complete:
-                found = _cycle_through_init(t, init, dist, pred, budget)
-            else:
-                if cycle_arrays is None:  # 12 bytes a state: only when a search needs them
-                    cycle_arrays = (np.full(len(dist), np.inf),
-                                    np.full(len(dist), _UNSEEN, dtype=pred.dtype))
-                found = _one_cycle(t, a, budget, back, radius, *cycle_arrays)
-            searches += 1
-            if found is None:
-                continue
-            cycle, cycle_cost = found
-        total = dist[a] + alpha * cycle_cost
-        if best is None or total < best[0]:
-            best = (float(total), a, cycle, cycle_cost)
-    return best, searches
-
-
-def _to_source(back_pred: np.ndarray, state: int) -> list[int]:
-    """Return the states from ``state`` along the reversed search's way to its source."""
-    way = [state]
-    while back_pred[way[-1]] >= 0:
-        way.append(int(back_pred[way[-1]]))
-    return way
+    return search_lasso(ImplicitBackend(grid, automaton, enabled_by_label), alpha)
 
 
 def _cycle_through_init(t: _Tables, init: int, dist: np.ndarray, pred: np.ndarray,

@@ -22,10 +22,16 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from ltlplan.synth.lasso import Lasso, SearchStats, predecessor_path
-from ltlplan.transys.product import Product
+from ltlplan.spec.automaton import Automaton
+from ltlplan.synth.lasso import Lasso, hover_state
+from ltlplan.synth.search import SearchStats, predecessor_path, scaled, search_lasso
+from ltlplan.transys.grid import GridTS
+from ltlplan.transys.product import Product, build_product
 
-__all__ = ["TOLERANCE", "MarginLasso", "lexicographic_lasso", "margin_weights"]
+__all__ = ["TOLERANCE", "LexicographicBackend", "LexicographicCosts", "MarginLasso",
+           "lexicographic_lasso", "margin_weights"]
+
+Pair = tuple[float, float]  # (margin length, cost)
 
 #: Margin lengths (metres) closer than this are equal: sums of the same moves taken in
 #: another order differ by rounding only.
@@ -56,7 +62,7 @@ def margin_weights(product: Product, margin: np.ndarray) -> sp.csr_matrix:
     return sp.csr_matrix((data, matrix.indices, matrix.indptr), shape=matrix.shape)
 
 
-def _less(a: tuple[float, float], b: tuple[float, float]) -> bool:
+def _less(a: Pair, b: Pair) -> bool:
     """Lexicographic a < b, margins equal within :data:`TOLERANCE`, costs within 1e-9."""
     if a[0] < b[0] - TOLERANCE:
         return True
@@ -89,122 +95,130 @@ def _lex_search(cost: sp.csr_matrix, marg: sp.csr_matrix, sources, min_only: boo
     return (dm, *out)
 
 
+class LexicographicCosts:
+    """(margin length, cost) pairs, in lists per candidate, in lexicographic order (see
+    :class:`~ltlplan.synth.search.Costs`)."""
+
+    zero = (0.0, 0.0)
+
+    def totals(self, prefixes: list[Pair], alpha: float, cycles: list[Pair]) -> list[Pair]:
+        sums = np.reshape(prefixes, (-1, 2)) + scaled(alpha, np.reshape(cycles, (-1, 2)))
+        return [(float(m), float(c)) for m, c in sums]
+
+    def total(self, prefix: Pair, alpha: float, cycle: Pair) -> Pair:
+        return (float(prefix[0] + alpha * cycle[0]), float(prefix[1] + alpha * cycle[1]))
+
+    def order(self, totals: list[Pair]) -> list[int]:
+        return sorted(range(len(totals)), key=lambda i: (_rounded(totals[i][0]), totals[i][1]))
+
+    def finite(self, total: Pair) -> bool:
+        return math.isfinite(total[1])
+
+    def less(self, a: Pair, b: Pair) -> bool:
+        return _less(a, b)
+
+    def budget(self, best: Pair | None, prefix: Pair, alpha: float) -> float:
+        return math.inf  # the cycle search is not bounded: two objectives, no single limit
+
+    def lasso(self, prefix: list[int], cycle: list[int], prefix_cost: Pair, cycle_cost: Pair,
+              alpha: float) -> MarginLasso:
+        return MarginLasso(tuple(prefix), tuple(cycle), float(prefix_cost[1]),
+                           float(cycle_cost[1]), alpha, float(prefix_cost[0]),
+                           float(cycle_cost[0]))
+
+
+class LexicographicBackend:
+    """The lasso search's searches as lexicographic Dijkstras (:func:`_lex_search`) on the
+    CSR product and its margin weights."""
+
+    name = "lexicographic"
+    costs = LexicographicCosts()
+
+    def __init__(self, product: Product, margin: np.ndarray) -> None:
+        self.product, self.margin = product, np.asarray(margin, dtype=bool)
+        self.initial = product.initial
+        self.cost = product.matrix
+        self.marg = margin_weights(product, self.margin)
+        self._all: np.ndarray = np.zeros(0, dtype=np.int64)
+
+    @classmethod
+    def open(cls, grid: GridTS, automaton: Automaton, *, product: Product | None = None,
+             margin: np.ndarray | None = None) -> LexicographicBackend:
+        if margin is None:
+            raise ValueError("the 'lexicographic' backend needs the margin cells")
+        return cls(product if product is not None else build_product(grid, automaton), margin)
+
+    def search_prefix(self) -> tuple[int, int]:
+        self.dm, self.dc, self.pred = _lex_search(self.cost, self.marg, self.initial)
+        reachable = np.isfinite(self.dc)
+        cands = np.flatnonzero(reachable & self.product.accepting_mask)
+        self._all = cands[np.lexsort((self.dc[cands], np.round(self.dm[cands] / TOLERANCE)))]
+        return int(reachable.sum()), len(self._all)
+
+    def hover(self) -> int | None:
+        return hover_state(self.cost, self._all)
+
+    def candidates(self, below: Pair | None) -> np.ndarray:
+        if below is None:
+            return self._all
+        return np.array([a for a in self._all if _less(self.prefix_cost(a), below)],
+                        dtype=np.int64)
+
+    def prefix_cost(self, state: int) -> Pair:
+        return (float(self.dm[state]), float(self.dc[state]))
+
+    def prefix_costs(self, states: np.ndarray) -> list[Pair]:
+        return [self.prefix_cost(a) for a in states]
+
+    def closing_bounds(self, candidates: np.ndarray, best: Pair | None, alpha: float):
+        cost, marg = self.cost, self.marg
+        back_m, back_c, back_pred, _ = _lex_search(cost.T.tocsr(), marg.T.tocsr(), candidates,
+                                                   min_only=True)
+        bounds: list[Pair] = []
+        via = np.full(len(candidates), -1)
+        for k, a in enumerate(candidates):
+            row = slice(cost.indptr[a], cost.indptr[a + 1])
+            least = (math.inf, math.inf)
+            for b, wc, wm in zip(cost.indices[row], cost.data[row], marg.data[row]):
+                pair = (wm + back_m[b], wc + back_c[b])
+                if np.isfinite(pair[1]) and (via[k] < 0 or _less(pair, least)):
+                    least, via[k] = pair, b
+            bounds.append(least)
+        return bounds, via, back_pred
+
+    def cycle(self, a: int, budget: float) -> tuple[list[int], Pair] | None:
+        dm, dc, pred = _lex_search(self.cost, self.marg, a)
+        best = None
+        num_q = self.product.num_q
+        for p, w in self.product.predecessors(a):
+            if not np.isfinite(dc[p]):
+                continue
+            pair = (dm[p] + (w if self.margin[p // num_q] else 0.0), dc[p] + w)
+            if best is None or _less(pair, best[0]):
+                best = (pair, p)
+        if best is None:
+            return None
+        pair, last = best
+        return predecessor_path(pred, a, last), (float(pair[0]), float(pair[1]))
+
+
 def lexicographic_lasso(product: Product, margin: np.ndarray, alpha: float = 1.0
                         ) -> tuple[MarginLasso | None, SearchStats]:
     """Return the accepting lasso of least margin length, then least cost (both over
-    ``prefix + alpha * suffix``), or None; ``margin`` marks the grid cells inside a margin.
+    ``prefix + alpha * suffix``), or None; ``margin`` marks the grid cells inside a margin:
+    :func:`~ltlplan.synth.search.search_lasso` by the ``"lexicographic"`` backend (the
+    search of :func:`~ltlplan.synth.lasso.optimal_lasso`, on pairs).
 
-    The same plan as :func:`ltlplan.synth.lasso.optimal_lasso` (and the same result type,
-    with the margin lengths added): prefixes by one lexicographic search; a zero-cost hover
-    loop closes a lasso at once; the other candidates get a lower bound on their cycle from
-    one reversed search from all of them, exact where the nearest candidate is the candidate
-    itself, and only the inexact ones that could still win get their own search.
-
-    With no cell in the margin this is the cheapest lasso:
+    Round a margin cell between the start and ``a`` rather than through it:
 
     >>> from ltlplan.spec.automaton import buchi
-    >>> from ltlplan.workspace import workspace_from_dict
     >>> from ltlplan.transys.grid import build_grid
-    >>> from ltlplan.transys.product import build_product
-    >>> ws = workspace_from_dict({"bounds": {"x": [0, 3], "y": [0, 1]},
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> grid = build_grid(workspace_from_dict({"bounds": {"x": [0, 3], "y": [0, 2]},
     ...     "grid": {"resolution": 1, "connectivity": 4}, "start": {"x": 0.5, "y": 0.5},
-    ...     "regions": [{"name": "a", "rect": {"min": [2, 0], "max": [3, 1]}}]})
-    >>> p = build_product(build_grid(ws), buchi("G F a & G F !a"))
-    >>> lasso, _ = lexicographic_lasso(p, np.array([False, True, False]))
-    >>> lasso.cost, lasso.margin_length
-    (4.0, 2.0)
+    ...     "regions": [{"name": "a", "rect": {"min": [2, 0], "max": [3, 1]}}]}))
+    >>> lasso, _ = lexicographic_lasso(build_product(grid, buchi("F a")), np.arange(6) == 1)
+    >>> lasso.margin_length, lasso.cost
+    (0.0, 4.0)
     """
-    if alpha < 0 or not math.isfinite(alpha):
-        raise ValueError("alpha must be a finite number >= 0")
-    cost = product.matrix
-    marg = margin_weights(product, margin)
-    init = product.initial
-    dm, dc, pred = _lex_search(cost, marg, init)
-    reachable = np.isfinite(dc)
-    candidates = np.flatnonzero(reachable & product.accepting_mask)
-    candidates = candidates[np.lexsort((dc[candidates], np.round(dm[candidates] / TOLERANCE)))]
-    n_candidates = len(candidates)
-    best = _hover(cost, candidates, dm, dc)
-    if best is not None:
-        candidates = np.array([a for a in candidates if _less((dm[a], dc[a]), best[0])],
-                              dtype=np.int64)
-    searches = 0
-    if len(candidates):
-        bounds, via, nearest, back_pred = _closing_bounds(cost, marg, candidates)
-        totals = [(dm[a] + alpha * bm, dc[a] + alpha * bc)
-                  for a, (bm, bc) in zip(candidates, bounds)]
-        for k in sorted(range(len(candidates)),
-                        key=lambda i: (_rounded(totals[i][0]), totals[i][1])):
-            a, total = int(candidates[k]), totals[k]
-            if not np.isfinite(total[1]) or (best is not None and not _less(total, best[0])):
-                break
-            b = int(via[k])
-            if int(nearest[b]) == a:
-                cycle = [a]
-                while b != a:
-                    cycle.append(b)
-                    b = int(back_pred[b])
-                pair = bounds[k]
-            else:
-                searches += 1
-                found = _cycle(cost, marg, product, margin, a)
-                if found is None:
-                    continue
-                cycle, pair = found
-                total = (dm[a] + alpha * pair[0], dc[a] + alpha * pair[1])
-            if best is None or _less(total, best[0]):
-                best = (total, a, cycle, pair)
-    stats = SearchStats(int(reachable.sum()), n_candidates, searches)
-    if best is None:
-        return None, stats
-    _, a, cycle, (cm, cc) = best
-    prefix = predecessor_path(pred, init, a)[:-1]
-    return MarginLasso(tuple(prefix), tuple(cycle), float(dc[a]), float(cc), alpha,
-                       float(dm[a]), float(cm)), stats
-
-
-def _hover(cost: sp.csr_matrix, candidates: np.ndarray, dm: np.ndarray, dc: np.ndarray):
-    """The best lasso closed by a zero-cost hover loop (a cycle of (0, 0), the least there
-    is): the first such candidate in lexicographic prefix order, or None."""
-    indptr, indices, data = cost.indptr, cost.indices, cost.data
-    for a in candidates:
-        row = slice(indptr[a], indptr[a + 1])
-        if np.any((indices[row] == a) & (data[row] == 0.0)):
-            return ((float(dm[a]), float(dc[a])), int(a), [int(a)], (0.0, 0.0))
-    return None
-
-
-def _closing_bounds(cost: sp.csr_matrix, marg: sp.csr_matrix, candidates: np.ndarray):
-    """Return per candidate a lexicographic lower bound on its cycle (a move out, then the
-    way back to the nearest candidate), the move attaining it, and the reversed search's
-    nearest sources and predecessors."""
-    back_m, back_c, back_pred, nearest = _lex_search(cost.T.tocsr(), marg.T.tocsr(),
-                                                     candidates, min_only=True)
-    bounds: list[tuple[float, float]] = []
-    via = np.full(len(candidates), -1)
-    for k, a in enumerate(candidates):
-        row = slice(cost.indptr[a], cost.indptr[a + 1])
-        best = (math.inf, math.inf)
-        for b, wc, wm in zip(cost.indices[row], cost.data[row], marg.data[row]):
-            pair = (wm + back_m[b], wc + back_c[b])
-            if np.isfinite(pair[1]) and (via[k] < 0 or _less(pair, best)):
-                best, via[k] = pair, b
-        bounds.append(best)
-    return bounds, via, nearest, back_pred
-
-
-def _cycle(cost: sp.csr_matrix, marg: sp.csr_matrix, product: Product, margin: np.ndarray,
-           a: int):
-    """The lexicographically least cycle through ``a`` by its own search, or None."""
-    dm, dc, pred = _lex_search(cost, marg, a)
-    best = None
-    for p, w in product.predecessors(a):
-        if not np.isfinite(dc[p]):
-            continue
-        pair = (dm[p] + (w if margin[p // product.num_q] else 0.0), dc[p] + w)
-        if best is None or _less(pair, best[0]):
-            best = (pair, p)
-    if best is None:
-        return None
-    pair, last = best
-    return predecessor_path(pred, a, last), (float(pair[0]), float(pair[1]))
+    return search_lasso(LexicographicBackend(product, margin), alpha)
