@@ -4,7 +4,6 @@ a plain result out (see :mod:`ltlplan.planning.result`)."""
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -13,58 +12,34 @@ import shapely
 
 from ltlplan import robustness
 from ltlplan.exceptions import InputError
-from ltlplan.geometry import OBS, labels_at
 from ltlplan.interfaces import spot as spot_tool
-from ltlplan.paths.verify import Verification, lasso_path, split_waypoints, verify_lasso
-from ltlplan.paths.waypoints import Waypoint, run_waypoints
+from ltlplan.paths.verify import lasso_path, split_waypoints
+from ltlplan.planning.attempt import (
+    Attempt,
+    Mission,
+    Progress,
+    attempt,
+    backend_for,
+    silent,
+    targets_of,
+)
 from ltlplan.planning.diagnosis import infeasible_reason, start_cell_problem
-from ltlplan.planning.resources import IMPLICIT_FROM, check_resources
+from ltlplan.planning.resources import check_resources
 from ltlplan.planning.result import (
     FEASIBLE,
     INFEASIBLE,
     POSSIBLY_FEASIBLE,
     CheckResult,
     PlanResult,
-    RunPoint,
 )
-from ltlplan.planning.soft import least_margin_lasso, select_soft, soft_verdict
+from ltlplan.planning.soft import select_soft, soft_verdict
 from ltlplan.spec.automaton import Automaton, buchi
 from ltlplan.spec.formula import Spec, obstacle_warnings, resolve_spec
-from ltlplan.synth.lasso import Lasso, SearchStats, optimal_lasso
+from ltlplan.synth.lasso import Lasso
+from ltlplan.synth.search import SearchStats, find_lasso
 from ltlplan.transys.grid import GridTS, build_grid, label_polarity, mask_cuts
-from ltlplan.transys.product import Product, build_product
+from ltlplan.transys.product import Product
 from ltlplan.workspace import Workspace, as_workspace, moving_warnings
-
-Progress = Callable[[str], None]
-
-
-def _silent(stage: str) -> None:
-    pass
-
-
-def _run_points(ws: Workspace, grid: GridTS, num_q: int, states, relaxed: bool
-                ) -> tuple[RunPoint, ...]:
-    xy = grid.centers(np.asarray(states, dtype=np.int64) // num_q)
-    labels = labels_at(ws.obstacles, ws.regions, xy, relaxed) if len(xy) else []
-    return tuple(RunPoint(float(x), float(y), lbl) for (x, y), lbl in zip(xy, labels))
-
-
-@dataclass(frozen=True)
-class _Attempt:
-    """One search on one grid: its lasso (or None), waypoints and their verification."""
-
-    grid: GridTS
-    product: Product | None  # None when the compiled search ran without building it
-    lasso: Lasso | None
-    stats: SearchStats
-    prefix: tuple[RunPoint, ...] = ()
-    suffix: tuple[RunPoint, ...] = ()
-    waypoints: tuple[Waypoint, ...] = ()
-    verification: Verification | None = None
-
-    @property
-    def verified(self) -> bool:
-        return self.verification is not None and self.verification.ok
 
 
 @dataclass(frozen=True)
@@ -83,49 +58,24 @@ class _Site:
     #: at a clearance
     targets: frozenset[str] = frozenset()
 
-
-def _targets(ws: Workspace, polarity: dict[str, int]) -> frozenset[str]:
-    """Return the obstacles the formula does not keep away from: its AP (or ``obs``, for an
-    obstacle it does not name) occurs un-negated, or not at all (the formula then allows
-    flying through it, with a warning)."""
-    default = polarity.get(OBS)
-    return frozenset(o.name for o in ws.obstacles if polarity.get(o.name, default) != -1)
+    @property
+    def mission(self) -> Mission:
+        return Mission(self.bare, self.spec.formula, self.automaton, self.alpha, self.inflate,
+                       self.targets)
 
 
 def _attempt(site: _Site, ws: Workspace, relaxed: bool, progress: Progress,
-             polarity: dict[str, int] | None = None, verify: bool = True) -> _Attempt:
-    what = f"{', physical radii' if relaxed else ''} at {ws.resolution:g} m"
-    progress("grid" + what)
-    grid = build_grid(ws, relaxed, site.polarity if polarity is None else polarity)
-    if relaxed:  # issue 12: margins entered only as far as needed, then the cost
-        progress("product" + what)
-        product = build_product(grid, site.automaton)
-        progress("search" + what)
-        lasso, stats = least_margin_lasso(ws, grid, product, polarity or site.polarity,
-                                          site.targets, site.alpha)
-    else:
-        progress("search" + what)
-        lasso, stats, product = optimal_run(grid, site.automaton, site.alpha)
-    if lasso is None or not verify:
-        return _Attempt(grid, product, lasso, stats)
-    progress("waypoints")
-    q = site.automaton.num_states
-    prefix = _run_points(ws, grid, q, lasso.prefix, relaxed)
-    suffix = _run_points(ws, grid, q, lasso.suffix, relaxed)
-    waypoints = tuple(run_waypoints(ws, [(p.x, p.y, p.labels) for p in prefix],
-                                    [(p.x, p.y, p.labels) for p in suffix], relaxed))
-    progress("verification")
-    pre, suf = split_waypoints(waypoints)
-    verification = verify_lasso(site.bare, site.spec.formula, site.bare.start[:2], pre, suf,
-                                required=site.inflate, relaxed=relaxed, exempt=site.targets)
-    return _Attempt(grid, product, lasso, stats, prefix, suffix, waypoints, verification)
+             polarity: dict[str, int] | None = None) -> Attempt:
+    """The attempt on ``ws`` (labelled by ``polarity``, default the formula's)."""
+    polarity = site.polarity if polarity is None else polarity
+    return attempt(site.mission, ws, lambda r: build_grid(ws, r, polarity), relaxed, progress)
 
 
 def optimal_run(grid: GridTS, automaton: Automaton, alpha: float = 1.0
                 ) -> tuple[Lasso | None, SearchStats, Product | None]:
     """Return the optimal lasso of ``grid`` x ``automaton``, its search statistics and the
     CSR product it was found on (None when the compiled search over the implicit product
-    ran: both give the same cost).
+    ran: both give the same cost), by the backend :func:`backend_for` picks.
 
     >>> from ltlplan.workspace import workspace_from_dict
     >>> ws = workspace_from_dict({"bounds": {"x": [0, 2], "y": [0, 1]},
@@ -134,12 +84,8 @@ def optimal_run(grid: GridTS, automaton: Automaton, alpha: float = 1.0
     >>> lasso.cost, product is not None
     (0.0, True)
     """
-    if grid.num_cells * automaton.num_states < IMPLICIT_FROM:
-        product = build_product(grid, automaton)
-        return (*optimal_lasso(product, alpha), product)
-    from ltlplan.synth.implicit import optimal_lasso_implicit  # numba only for large grids
-
-    return (*optimal_lasso_implicit(grid, automaton, alpha), None)
+    return find_lasso(backend_for(grid.num_cells, automaton.num_states), grid, automaton,
+                      alpha)
 
 
 def _resolutions(ws: Workspace) -> list[float]:
@@ -155,7 +101,7 @@ def _optimistic(site: _Site) -> dict[str, int]:
     return {ap: -sign for ap, sign in label_polarity(site.bare, site.polarity).items()}
 
 
-def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[_Attempt, float, bool]:
+def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[Attempt, float, bool]:
     """Return the first verified attempt, refining the grid where no plan verifies but one
     might exist (the optimistic labels have a lasso); else the last attempt with a lasso, or
     the last one. Also the finest resolution tried, and whether a finer grid might still
@@ -228,7 +174,7 @@ def _stats(automaton: Automaton, product: Product | None, stats: SearchStats,
     }
 
 
-def _closer_than(site: _Site, attempt: _Attempt, metres: float) -> list[str]:
+def _closer_than(site: _Site, attempt: Attempt, metres: float) -> list[str]:
     """Return the obstacles whose bare safety radius the attempt's path comes within
     ``metres`` of (the targets aside)."""
     pre, suf = split_waypoints(attempt.waypoints)
@@ -256,7 +202,7 @@ def _inflation_note(site: _Site, progress: Progress) -> str | None:
             f"each side{where} (grid.inflate: the controller's look-ahead plus rho / alpha)")
 
 
-def _infeasible_reason(site: _Site, chosen: _Attempt, safe: _Attempt, finest: float,
+def _infeasible_reason(site: _Site, chosen: Attempt, safe: Attempt, finest: float,
                        hopeful: bool, warned: bool) -> str:
     """Say why no plan verifies: what stands in the way on the physical radii (labelled by
     the cells' centres at the finest resolution tried when refinement ran out, else as
@@ -275,7 +221,7 @@ def _infeasible_reason(site: _Site, chosen: _Attempt, safe: _Attempt, finest: fl
     return infeasible_reason(ws, site.spec, physical, warned, site.automaton)
 
 
-def _reason(site: _Site, classification: str, chosen: _Attempt, safe: _Attempt,
+def _reason(site: _Site, classification: str, chosen: Attempt, safe: Attempt,
             finest: float, hopeful: bool, warned: bool, progress: Progress) -> str:
     if classification == FEASIBLE:
         return (f"an accepting lasso exists with obstacles labelled by their safety radii "
@@ -345,10 +291,10 @@ def plan(
     t_translate = time.perf_counter() - t1
     check_resources(ws, automaton.num_states, max_memory)
     t2 = time.perf_counter()
-    progress = progress or _silent
+    progress = progress or silent
     inflate = robustness.inflation(ws, noise_scale)
     polarity = spot_tool.polarities(spec.formula)
-    targets = _targets(ws, polarity)
+    targets = targets_of(ws.obstacles, polarity)
     site = _Site(ws, robustness.inflated(ws, inflate, keep=targets), spec, automaton,
                  polarity, float(alpha), inflate, max_memory, targets)
     classification, chosen, safe, finest, hopeful = _search(site, warnings, progress)

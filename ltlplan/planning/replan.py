@@ -3,11 +3,13 @@
 A flight that learns of an obstacle (or is stuck) replans from its current cell and from every
 automaton state the word flown so far can have reached (the automaton is nondeterministic,
 and the flown word is not the planned one), on the same product it was planned on: the grid
-keeps its labels, only the cells the new obstacles touch are relabelled, and the compiled
-implicit search (:mod:`ltlplan.synth.implicit`) runs from one extra automaton state whose
-edges are those of every state reached (:func:`resumed`). Its lasso is verified, like every
-plan, against the site in continuous space, from the vehicle's position, by the resumed
-automaton: the word flown so far followed by the new path's word is accepted.
+keeps its labels, only the cells the new obstacles touch are relabelled, and a plan's own
+attempt step (:mod:`ltlplan.planning.attempt`) runs from one extra automaton state whose
+edges are those of every state reached (:func:`resumed`): with safety radii by the compiled
+implicit search (:mod:`ltlplan.synth.implicit`), with physical radii margin length first,
+then cost, as a plan is. Its lasso is verified, like every plan, against the site in
+continuous space, from the vehicle's position, by the resumed automaton: the word flown so
+far followed by the new path's word is accepted.
 
 Goals already visited stay visited: the automaton states carry them.
 """
@@ -21,13 +23,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ltlplan import robustness
-from ltlplan.geometry import OBS, labels_at
+from ltlplan.geometry import labels_at
 from ltlplan.interfaces import spot as spot_tool
-from ltlplan.paths.verify import Verification, split_waypoints, verify_lasso
-from ltlplan.paths.waypoints import Waypoint, run_waypoints
+from ltlplan.paths.verify import Verification
+from ltlplan.paths.waypoints import Waypoint
+from ltlplan.planning.attempt import GridOf, Mission, attempt, targets_of
 from ltlplan.planning.result import FEASIBLE, INFEASIBLE, POSSIBLY_FEASIBLE, PlanResult
 from ltlplan.spec.automaton import Automaton, buchi
-from ltlplan.synth.implicit import optimal_lasso_implicit
 from ltlplan.transys.grid import GridTS, build_grid, cell_of
 from ltlplan.workspace import Workspace
 
@@ -127,11 +129,8 @@ class Replan:
     verification: Verification | None = None
     timings: dict = field(default_factory=dict)
     spec: None = None
-
-
-def _targets(obstacles, polarity: dict[str, int]) -> frozenset[str]:
-    default = polarity.get(OBS)
-    return frozenset(o.name for o in obstacles if polarity.get(o.name, default) != -1)
+    #: metres of the path inside safety margins, as the search counts them (0 unless relaxed)
+    margin_length: float = 0.0
 
 
 def _grid(site: ReplanSite, planned: Workspace, relaxed: bool, new) -> GridTS:
@@ -172,31 +171,19 @@ def _with_start_letter(grid: GridTS, letter: frozenset[str]) -> GridTS:
     return replace(grid, label_ids=ids, label_sets=tuple(sets))
 
 
-def _attempt(site: ReplanSite, ws: Workspace, aut: Automaton, relaxed: bool, new) -> Replan | None:
-    """One search with safety (or, ``relaxed``, physical) radii; the verified replan or None."""
-    targets = _targets(ws.obstacles, site.polarity)
-    planned = robustness.inflated(ws, site.inflate, keep=targets)
-    grid = _grid(site, planned, relaxed, new)
-    letter = frozenset(labels_at(ws.obstacles, ws.regions, np.array([ws.start[:2]]),
-                                 relaxed)[0])
-    grid = _with_start_letter(grid, letter)
-    lasso, _ = optimal_lasso_implicit(grid, aut, site.alpha)
-    if lasso is None:
-        return None
-    runs = []
-    for states in (lasso.prefix, lasso.suffix):
-        xy = grid.centers(np.asarray(states, dtype=np.int64) // aut.num_states)
-        lbl = labels_at(planned.obstacles, planned.regions, xy, relaxed) if len(xy) else []
-        runs.append([(float(x), float(y), lb) for (x, y), lb in zip(xy, lbl)])
-    waypoints = tuple(run_waypoints(planned, runs[0], runs[1], relaxed))
-    pre, suf = split_waypoints(waypoints)
-    ver = verify_lasso(ws, aut, ws.start[:2], pre, suf, required=site.inflate,
-                       relaxed=relaxed, exempt=targets)
-    if not ver.ok:
-        return None
-    cls = POSSIBLY_FEASIBLE if relaxed else FEASIBLE
-    return Replan(cls, f"replanned ({ver.message()})", waypoints, relaxed, float(lasso.cost),
-                  aut, ver)
+def _grids(site: ReplanSite, ws: Workspace, planned: Workspace, new) -> GridOf:
+    """Return the grids of ``planned`` by radii, each built once and only when asked for,
+    its start cell reading the labels at the vehicle's position (``ws.start``)."""
+    built: dict[bool, GridTS] = {}
+
+    def grid_of(relaxed: bool) -> GridTS:
+        if relaxed not in built:
+            letter = labels_at(ws.obstacles, ws.regions, np.array([ws.start[:2]]), relaxed)[0]
+            built[relaxed] = _with_start_letter(_grid(site, planned, relaxed, new),
+                                                frozenset(letter))
+        return built[relaxed]
+
+    return grid_of
 
 
 def replan(site: ReplanSite, obstacles: Sequence, pose, letters: Sequence[Letter],
@@ -217,12 +204,22 @@ def replan(site: ReplanSite, obstacles: Sequence, pose, letters: Sequence[Letter
     if not states:
         return Replan(INFEASIBLE, "the word flown so far has no accepting continuation")
     aut = resumed(site.automaton, states)
+    targets = targets_of(ws.obstacles, site.polarity)
+    mission = Mission(ws, aut, aut, site.alpha, site.inflate, targets)
+    planned = robustness.inflated(ws, site.inflate, keep=targets)
+    grid_of = _grids(site, ws, planned, frozenset(new))
     modes = [True] if relaxed_only else [False, True]
     if not any(o.relaxable and o.radius < o.safety_radius for o in ws.obstacles):
         modes = [m for m in modes if not m]
     for relaxed in modes:
-        found = _attempt(site, ws, aut, relaxed, frozenset(new))
-        if found is not None:
-            return replace(found, timings={"total": time.perf_counter() - t0})
+        # in flight the kernels are loaded: the compiled search, whatever the size
+        found = attempt(mission, planned, grid_of, relaxed, backend="implicit")
+        if found.verified:
+            ver = found.verification
+            return Replan(POSSIBLY_FEASIBLE if relaxed else FEASIBLE,
+                          f"replanned ({ver.message()})", found.waypoints, relaxed,
+                          float(found.lasso.cost), aut, ver,
+                          {"total": time.perf_counter() - t0},
+                          margin_length=found.margin_length)
     return Replan(INFEASIBLE, "no plan remains from here on what is known now",
                   formula=aut, timings={"total": time.perf_counter() - t0})

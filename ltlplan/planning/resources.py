@@ -1,14 +1,15 @@
 """What a plan will cost in memory, answered before anything is allocated.
 
-Two searches, and the planner picks by size (:data:`IMPLICIT_FROM`). The CSR product of a
+Two search backends (:mod:`ltlplan.synth.search`), and the planner picks by size
+(:data:`IMPLICIT_FROM`, :func:`ltlplan.planning.attempt.backend_for`). The CSR product of a
 grid of ``cells`` cells and an automaton of ``Q`` states has up to ``cells * Q`` states and,
 per state, one edge per grid move (and the hover) for each enabled automaton edge; the lasso
 search holds the matrix, its transpose and a few arrays per state (an upper bound fitted to
 ``bench/bench_plan.py``'s measurements: 10^6 cells, Q = 4, about 0.9 GiB). The compiled
 search over the implicit product stores nothing per edge: the grid's label ids and a few
 arrays per state (:func:`ltlplan.synth.implicit.state_bytes`). The relaxed search of the
-"possibly feasible" test (:func:`ltlplan.planning.soft.least_margin_lasso`) always builds
-the CSR product.
+"possibly feasible" test (the lexicographic backend, margin length first) always builds the
+CSR product.
 """
 
 from __future__ import annotations

@@ -21,23 +21,21 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import combinations
 
-import numpy as np
-
 from ltlplan import robustness
-from ltlplan.geometry import OBS
 from ltlplan.interfaces import spot as spot_tool
+from ltlplan.planning.attempt import margin_cells, targets_of
 from ltlplan.planning.diagnosis import infeasible_reason
 from ltlplan.planning.result import FEASIBLE, PARTIAL
 from ltlplan.spec.automaton import Automaton, buchi
 from ltlplan.spec.formula import SoftTask, Spec, obstacle_warnings
-from ltlplan.synth.lasso import Lasso, SearchStats, optimal_lasso
-from ltlplan.synth.lexicographic import TOLERANCE, MarginLasso, lexicographic_lasso
+from ltlplan.synth.lasso import Lasso
+from ltlplan.synth.lexicographic import TOLERANCE
+from ltlplan.synth.search import SearchStats, find_lasso
 from ltlplan.transys.grid import GridTS, build_grid, label_polarity
-from ltlplan.transys.product import Product, build_product
 from ltlplan.workspace import Workspace
 
-__all__ = ["Search", "Selection", "SoftOutcome", "least_margin_lasso", "margin_cells",
-           "select_soft", "soft_verdict", "subset_spec"]
+__all__ = ["Search", "Selection", "SoftOutcome", "margin_cells", "select_soft",
+           "soft_verdict", "subset_spec"]
 
 #: A lasso search on a grid and an automaton, as :func:`ltlplan.synth.lasso.optimal_lasso`
 #: over the built product (the default) or the implicit-product search.
@@ -45,7 +43,7 @@ Search = Callable[[GridTS, Automaton, float], tuple[Lasso | None, SearchStats]]
 
 
 def _csr_search(grid: GridTS, automaton: Automaton, alpha: float):
-    return optimal_lasso(build_product(grid, automaton), alpha)
+    return find_lasso("csr", grid, automaton, alpha)[:2]
 
 
 @dataclass(frozen=True)
@@ -100,24 +98,6 @@ def subset_spec(spec: Spec, kept) -> Spec:
     return Spec(text, formula, spec.source)
 
 
-def margin_cells(safe: GridTS, relaxed: GridTS, obstacles) -> np.ndarray:
-    """Return a bool per cell: inside some of ``obstacles``' safety radii (as the safe grid
-    labels it) but outside every physical radius."""
-
-    def hit(grid: GridTS) -> np.ndarray:
-        names = set(obstacles)
-        per_set = np.array([bool(s & names) for s in grid.label_sets], dtype=bool)
-        return per_set[grid.label_ids]
-
-    return hit(safe) & ~hit(relaxed)
-
-
-def _targets(ws: Workspace, polarity: dict[str, int]) -> frozenset[str]:
-    # the planner's rule (plan._targets): obstacles the formula does not keep away from
-    default = polarity.get(OBS)
-    return frozenset(o.name for o in ws.obstacles if polarity.get(o.name, default) != -1)
-
-
 class _Sets:
     """Searches of ``hard & (& S)`` on one site, sharing grids across sets."""
 
@@ -132,7 +112,7 @@ class _Sets:
     def _site(self, polarity: dict[str, int], relaxed: bool):
         key = (tuple(label_polarity(self.ws, polarity).items()), relaxed)
         if key not in self._grids:
-            targets = _targets(self.ws, polarity)
+            targets = targets_of(self.ws.obstacles, polarity)
             planned = robustness.inflated(self.ws, self.inflate, keep=targets)
             grid = build_grid(planned, relaxed, polarity)
             margin = None
@@ -151,8 +131,8 @@ class _Sets:
             automaton = buchi(spec.formula)
             self.searched += 1
             if relaxed:
-                lasso, _ = lexicographic_lasso(build_product(grid, automaton), margin,
-                                               self.alpha)
+                lasso, _, _ = find_lasso("lexicographic", grid, automaton, self.alpha,
+                                         margin=margin)
                 out = None if lasso is None else (lasso.margin_length, lasso.cost)
             else:
                 lasso, _ = self.search(grid, automaton, self.alpha)
@@ -203,9 +183,9 @@ def select_soft(ws: Workspace, spec: Spec, alpha: float = 1.0, inflate: float = 
     """Return the soft tasks kept on the bare site ``ws`` (radii inflated by ``inflate`` when
     planning), judged at the workspace's resolution, and the formula to plan.
 
-    ``search`` finds a lasso on a grid and an automaton (default: the built product and
-    :func:`~ltlplan.synth.lasso.optimal_lasso`); the relaxed mode uses
-    :func:`~ltlplan.synth.lexicographic.lexicographic_lasso`.
+    ``search`` finds a lasso on a grid and an automaton (default: the ``"csr"`` backend of
+    :func:`~ltlplan.synth.search.find_lasso`); the relaxed mode uses the
+    ``"lexicographic"`` one.
     """
     sets = _Sets(ws, spec, alpha, inflate, search or _csr_search)
     weights = [t.weight for t in spec.soft]
@@ -256,17 +236,6 @@ def _given_up_reason(sets: _Sets, spec: Spec, i: int, alone: bool, kept: tuple[i
     planned, physical = sets.physical_grid(single)
     warned = bool(obstacle_warnings(single, planned))
     return infeasible_reason(planned, single, physical, warned, buchi(single.formula))
-
-
-def least_margin_lasso(ws: Workspace, grid: GridTS, product: Product,
-                       polarity: dict[str, int], targets: frozenset[str], alpha: float
-                       ) -> tuple[MarginLasso | None, SearchStats]:
-    """Return the relaxed lasso (``grid`` labelled with physical radii, from ``ws``) of least
-    margin length, then least cost: the margin is what the same labels with safety radii
-    mark and the physical radii do not, for the obstacles the formula keeps away from."""
-    safe = build_grid(ws, False, polarity)
-    margin = margin_cells(safe, grid, [o.name for o in ws.obstacles if o.name not in targets])
-    return lexicographic_lasso(product, margin, alpha)
 
 
 def soft_verdict(classification: str, reason: str, selection: Selection | None

@@ -1,0 +1,161 @@
+"""One attempt at a plan: a grid, the lasso search on it, the waypoints of its run, and their
+verification against the site. Plan (per resolution and radius) and replan (per radius) both
+take this one step, so that they search alike.
+
+With safety radii the search is for the cheapest lasso, by the backend the caller names or
+by size (:func:`backend_for`); with physical radii (``relaxed``, the "possibly feasible"
+test) for the least margin length first, then the least cost (issue 12), by the
+lexicographic backend over the cells that the safety radii mark and the physical radii do
+not (:func:`margin_cells`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ltlplan.geometry import OBS, labels_at
+from ltlplan.paths.verify import Verification, split_waypoints, verify_lasso
+from ltlplan.paths.waypoints import Waypoint, run_waypoints
+from ltlplan.planning.resources import uses_implicit
+from ltlplan.planning.result import RunPoint
+from ltlplan.spec.automaton import Automaton
+from ltlplan.synth.lasso import Lasso
+from ltlplan.synth.lexicographic import MarginLasso
+from ltlplan.synth.search import SearchStats, find_lasso
+from ltlplan.transys.grid import GridTS
+from ltlplan.transys.product import Product
+from ltlplan.workspace import Workspace
+
+__all__ = ["Attempt", "GridOf", "Mission", "Progress", "attempt", "backend_for",
+           "margin_cells", "silent", "targets_of"]
+
+Progress = Callable[[str], None]
+#: The grid of the planned site with safety radii (False) or physical radii (True).
+GridOf = Callable[[bool], GridTS]
+
+
+def silent(stage: str) -> None:
+    """The progress callback that shows nothing."""
+
+
+def targets_of(obstacles, polarity: dict[str, int]) -> frozenset[str]:
+    """Return the names of the ``obstacles`` the formula does not keep away from: their AP
+    (or ``obs``, for an obstacle it does not name) occurs un-negated in it (``polarity``),
+    or not at all (the formula then allows flying through them, with a warning).
+
+    >>> from types import SimpleNamespace as Named
+    >>> targets_of([Named(name="t"), Named(name="u")], {"t": 1, "obs": -1})
+    frozenset({'t'})
+    """
+    default = polarity.get(OBS)
+    return frozenset(o.name for o in obstacles if polarity.get(o.name, default) != -1)
+
+
+def margin_cells(safe: GridTS, relaxed: GridTS, obstacles) -> np.ndarray:
+    """Return a bool per cell: inside some of ``obstacles``' safety radii (as the safe grid
+    labels it) but outside every physical radius."""
+
+    def hit(grid: GridTS) -> np.ndarray:
+        names = set(obstacles)
+        per_set = np.array([bool(s & names) for s in grid.label_sets], dtype=bool)
+        return per_set[grid.label_ids]
+
+    return hit(safe) & ~hit(relaxed)
+
+
+@dataclass(frozen=True)
+class Mission:
+    """What every attempt of one plan (or replan) shares: the site as it is (radii as given,
+    the start where the run starts), what the path's word must satisfy (a Spot formula, or
+    an automaton: a replan's resumed one), the automaton searched, the weight of the cycle,
+    the clearance the path must keep beyond each safety radius, and the obstacles the
+    formula asks to reach (neither inflated nor kept at a clearance)."""
+
+    bare: Workspace
+    formula: object
+    automaton: Automaton
+    alpha: float
+    inflate: float
+    targets: frozenset[str] = frozenset()
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One search on one grid: its lasso (or None), waypoints and their verification."""
+
+    grid: GridTS
+    product: Product | None  # None when the compiled search ran without building it
+    lasso: Lasso | None
+    stats: SearchStats
+    prefix: tuple[RunPoint, ...] = ()
+    suffix: tuple[RunPoint, ...] = ()
+    waypoints: tuple[Waypoint, ...] = ()
+    verification: Verification | None = None
+
+    @property
+    def verified(self) -> bool:
+        return self.verification is not None and self.verification.ok
+
+    @property
+    def margin_length(self) -> float:
+        """The lasso's margin length (0 for a lasso searched with safety radii)."""
+        return float(self.lasso.margin_length) if isinstance(self.lasso, MarginLasso) else 0.0
+
+
+def backend_for(cells: int, num_q: int, relaxed: bool = False) -> str:
+    """Return the name of the lasso-search backend for a grid of ``cells`` cells and an
+    automaton of ``num_q`` states: the lexicographic one with physical radii (``relaxed``),
+    else by size (:func:`~ltlplan.planning.resources.uses_implicit`: the compiled implicit
+    search where building the CSR product would cost more than loading the kernels).
+
+    >>> backend_for(10**6, 4), backend_for(100, 4), backend_for(100, 4, relaxed=True)
+    ('implicit', 'csr', 'lexicographic')
+    """
+    if relaxed:
+        return "lexicographic"
+    return "implicit" if uses_implicit(cells, num_q) else "csr"
+
+
+def _run_points(ws: Workspace, grid: GridTS, num_q: int, states, relaxed: bool
+                ) -> tuple[RunPoint, ...]:
+    xy = grid.centers(np.asarray(states, dtype=np.int64) // num_q)
+    labels = labels_at(ws.obstacles, ws.regions, xy, relaxed) if len(xy) else []
+    return tuple(RunPoint(float(x), float(y), lbl) for (x, y), lbl in zip(xy, labels))
+
+
+def attempt(mission: Mission, planned: Workspace, grid_of: GridOf, relaxed: bool,
+            progress: Progress = silent, backend: str | None = None) -> Attempt:
+    """Return the attempt on ``planned`` (the site with its radii inflated, at the resolution
+    to try) with safety radii or, ``relaxed``, physical ones: the grid ``grid_of(relaxed)``,
+    its optimal lasso (``backend`` names the search with safety radii, default
+    :func:`backend_for`), the waypoints of its run and their verification against
+    ``mission.bare``. ``progress(stage)`` is called as each stage starts."""
+    what = f"{', physical radii' if relaxed else ''} at {planned.resolution:g} m"
+    progress("grid" + what)
+    grid = grid_of(relaxed)
+    margin = None
+    if relaxed:
+        kept_away = [o.name for o in planned.obstacles if o.name not in mission.targets]
+        margin = margin_cells(grid_of(False), grid, kept_away)
+    name = (backend_for(grid.num_cells, mission.automaton.num_states, relaxed)
+            if relaxed or backend is None else backend)
+    progress("search" + what)
+    lasso, stats, product = find_lasso(name, grid, mission.automaton, mission.alpha,
+                                       margin=margin)
+    if lasso is None:
+        return Attempt(grid, product, lasso, stats)
+    progress("waypoints")
+    q = mission.automaton.num_states
+    prefix = _run_points(planned, grid, q, lasso.prefix, relaxed)
+    suffix = _run_points(planned, grid, q, lasso.suffix, relaxed)
+    waypoints = tuple(run_waypoints(planned, [(p.x, p.y, p.labels) for p in prefix],
+                                    [(p.x, p.y, p.labels) for p in suffix], relaxed))
+    progress("verification")
+    pre, suf = split_waypoints(waypoints)
+    verification = verify_lasso(mission.bare, mission.formula, mission.bare.start[:2], pre,
+                                suf, required=mission.inflate, relaxed=relaxed,
+                                exempt=mission.targets)
+    return Attempt(grid, product, lasso, stats, prefix, suffix, waypoints, verification)
