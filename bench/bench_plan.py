@@ -94,7 +94,7 @@ def _child_env() -> dict:
     return env
 
 
-PHASES = ("load_workspace", "build_grid", "build_product", "optimal_lasso", "run_waypoints")
+PHASES = ("load_workspace", "build_grid", "build_product", "search_lasso", "run_waypoints")
 
 
 def _ltlplan_modules() -> list:
@@ -289,7 +289,7 @@ def print_breakdown(results: dict) -> None:
     could not be found in the package, whose time is then in "other")."""
     head = ["N", "formula", "total", "load", "translate", "grid+labels", "product", "lasso",
             "waypoints", "other"]
-    stages = ("load_workspace", None, "build_grid", "build_product", "optimal_lasso",
+    stages = ("load_workspace", None, "build_grid", "build_product", "search_lasso",
               "run_waypoints")
     rows, missing = [], set()
     for (n, name), (lt, _) in results.items():
@@ -304,7 +304,7 @@ def print_breakdown(results: dict) -> None:
     if not rows:
         return
     widths = [max(len(head[k]), *(len(r[k]) for r in rows)) for k in range(len(head))]
-    print("ltlplan time by stage (s; grid+labels = build_grid, lasso = optimal_lasso):")
+    print("ltlplan time by stage (s; grid+labels = build_grid, lasso = search_lasso):")
     for r in [head] + rows:
         print("  ".join(c.ljust(w) if k == 1 else c.rjust(w)
                         for k, (c, w) in enumerate(zip(r, widths))))
