@@ -79,8 +79,28 @@ def _cell_of(u, nq, nx):
 
 
 @njit(**JIT_OPTIONS)
+def _inner(i, j, margin, nx, ny):
+    """Return whether cell (i, j) is at least ``margin`` (the longest move) from every edge:
+    no move from it leaves the grid."""
+    return margin <= i < nx - margin and margin <= j < ny - margin
+
+
+@njit(**JIT_OPTIONS)
+def _neighbour(c, i, j, m, sign, inner, nx, ny, mdi, mdj, coffs):
+    """Return the cell that move m leads to from cell c = (i, j) (that it comes from, for
+    ``sign`` = -1), or -1 off the grid; an ``inner`` cell needs no test."""
+    if inner:
+        return c + sign * coffs[m]
+    ii = i + sign * mdi[m]
+    jj = j + sign * mdj[m]
+    if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
+        return -1
+    return jj * nx + ii
+
+
+@njit(**JIT_OPTIONS)
 def _forward_buckets(qk, qv, qs, st, width, hover_stop, nx, ny, nq, labels, nl, fptr, fdst,
-                     mdi, mdj, mw, offs, margin, room, dist, pred):
+                     mdi, mdj, mw, coffs, margin, room, dist, pred):
     """Dijkstra over the forward product into ``dist`` / ``pred`` from the queue's states.
 
     ``st`` = [bucket, live entries, found]: found is the least-distance state whose
@@ -104,16 +124,11 @@ def _forward_buckets(qk, qv, qs, st, width, hover_stop, nx, ny, nq, labels, nl, 
             row = q * nl + labels[c]
             if hover_stop[row] and (found < 0 or d < dist[found]):
                 found = u
-            inner = margin <= i < nx - margin and margin <= j < ny - margin
+            inner = _inner(i, j, margin, nx, ny)
             for m in range(mdi.shape[0]):
-                if inner:
-                    base = u - q + offs[m]
-                else:
-                    ii = i + mdi[m]
-                    jj = j + mdj[m]
-                    if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
-                        continue
-                    base = (jj * nx + ii) * nq
+                base = _neighbour(c, i, j, m, 1, inner, nx, ny, mdi, mdj, coffs) * nq
+                if base < 0:
+                    continue
                 nd = d + mw[m]
                 for e in range(fptr[row], fptr[row + 1]):
                     v = base + fdst[e]
@@ -155,16 +170,11 @@ def _reverse_buckets(qk, qv, qs, st, width, limit, nx, ny, nq, labels, nl, bptr,
             if d > dist[v] or d > limit:
                 continue
             c2, q2, i2, j2 = _cell_of(v, nq, nx)
-            inner = margin <= i2 < nx - margin and margin <= j2 < ny - margin
+            inner = _inner(i2, j2, margin, nx, ny)
             for m in range(mdi.shape[0]):
-                if inner:
-                    c = c2 - coffs[m]
-                else:
-                    i = i2 - mdi[m]
-                    j = j2 - mdj[m]
-                    if i < 0 or i >= nx or j < 0 or j >= ny:
-                        continue
-                    c = j * nx + i
+                c = _neighbour(c2, i2, j2, m, -1, inner, nx, ny, mdi, mdj, coffs)
+                if c < 0:
+                    continue
                 row = q2 * nl + labels[c]
                 nd = d + mw[m]
                 for e in range(bptr[row], bptr[row + 1]):
@@ -199,7 +209,7 @@ def _unfence(out):
 
 
 @njit(**JIT_OPTIONS)
-def _flood(stack, st, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, offs, margin, room,
+def _flood(stack, st, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, coffs, margin, room,
            dist, pred):
     """Mark (pred = -2) every state reachable from the stack's that no search reached.
     ``st`` = [stack size]."""
@@ -213,16 +223,11 @@ def _flood(stack, st, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, offs, margin
         u = stack[size]
         c, q, i, j = _cell_of(u, nq, nx)
         row = q * nl + labels[c]
-        inner = margin <= i < nx - margin and margin <= j < ny - margin
+        inner = _inner(i, j, margin, nx, ny)
         for m in range(mdi.shape[0]):
-            if inner:
-                base = u - q + offs[m]
-            else:
-                ii = i + mdi[m]
-                jj = j + mdj[m]
-                if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
-                    continue
-                base = (jj * nx + ii) * nq
+            base = _neighbour(c, i, j, m, 1, inner, nx, ny, mdi, mdj, coffs) * nq
+            if base < 0:
+                continue
             for e in range(fptr[row], fptr[row + 1]):
                 v = base + fdst[e]
                 if pred[v] == _UNSEEN and not dist[v] < math.inf:
@@ -247,7 +252,7 @@ def _count(dist, pred, nq, accepting):
 
 
 @njit(**JIT_OPTIONS)
-def _closing_bounds(cands, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, mw, back):
+def _closing_bounds(cands, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, mw, coffs, back):
     """Per candidate: min over its moves out of weight + ``back`` (the reversed search's
     distances), and the state that attains it (-1 for none)."""
     bounds = np.full(cands.shape[0], np.inf)
@@ -258,11 +263,10 @@ def _closing_bounds(cands, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, mw, bac
         row = q * nl + labels[c]
         for e in range(fptr[row], fptr[row + 1]):
             for m in range(mdi.shape[0]):
-                ii = i + mdi[m]
-                jj = j + mdj[m]
-                if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
+                c2 = _neighbour(c, i, j, m, 1, False, nx, ny, mdi, mdj, coffs)
+                if c2 < 0:
                     continue
-                v = (jj * nx + ii) * nq + fdst[e]
+                v = c2 * nq + fdst[e]
                 val = mw[m] + back[v]
                 if via[k] < 0 or val < bounds[k]:
                     bounds[k] = val
@@ -313,7 +317,7 @@ def _heap_pop(keys, vals, size):
 
 @njit(**JIT_OPTIONS)
 def _cycle_astar(keys, vals, touched, sti, stf, a, limit, back, hcap, nx, ny, nq, labels,
-                 nl, fptr, fdst, mdi, mdj, mw, room, dist, pred):
+                 nl, fptr, fdst, mdi, mdj, mw, coffs, room, dist, pred):
     """The cheapest cycle through ``a``, by A* from a back to a into ``dist`` / ``pred``
     (inf / -1 on entry), with the heuristic min(back, hcap): ``back`` is the reversed
     search's distance to the nearest candidate, a lower bound on the way to a, exact up to
@@ -336,11 +340,9 @@ def _cycle_astar(keys, vals, touched, sti, stf, a, limit, back, hcap, nx, ny, nq
         c, q, i, j = _cell_of(u, nq, nx)
         row = q * nl + labels[c]
         for m in range(mdi.shape[0]):
-            ii = i + mdi[m]
-            jj = j + mdj[m]
-            if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
+            base = _neighbour(c, i, j, m, 1, False, nx, ny, mdi, mdj, coffs) * nq
+            if base < 0:
                 continue
-            base = (jj * nx + ii) * nq
             nd = g + mw[m]
             for e in range(fptr[row], fptr[row + 1]):
                 v = base + fdst[e]
@@ -364,16 +366,12 @@ def _cycle_astar(keys, vals, touched, sti, stf, a, limit, back, hcap, nx, ny, nq
 
 
 @njit(**JIT_OPTIONS)
-def _moves_per_label(labels, nl, nx, ny, mdi, mdj):
+def _moves_per_label(labels, nl, nx, ny, mdi, mdj, coffs):
     """Return, per label id, the number of (cell, move) pairs that stay inside the grid."""
     out = np.zeros(nl, dtype=np.int64)
     for c in range(labels.shape[0]):
-        i = c % nx
-        j = c // nx
         for m in range(mdi.shape[0]):
-            ii = i + mdi[m]
-            jj = j + mdj[m]
-            if 0 <= ii < nx and 0 <= jj < ny:
+            if _neighbour(c, c % nx, c // nx, m, 1, False, nx, ny, mdi, mdj, coffs) >= 0:
                 out[labels[c]] += 1
     return out
 
@@ -397,7 +395,6 @@ class _Tables:
         self.mdj = np.array([dj for _, dj, _ in grid.moves], dtype=np.int64)
         self.mw = np.array([w for _, _, w in grid.moves], dtype=np.float64)
         self.coffs = self.mdj * grid.nx + self.mdi
-        self.offs = self.coffs * nq
         self.margin = int(np.abs(np.concatenate([self.mdi, self.mdj, [0]])).max())
         positive = self.mw[self.mw > 0]
         self.width = float(positive.min()) if len(positive) else 1.0
@@ -473,7 +470,7 @@ def _prefix(t: _Tables, init: int, dist: np.ndarray, pred: np.ndarray):
     in its queue)."""
     queue = _buckets(t, np.array([init]), dist)
     st = np.array([0, 1, -1], dtype=np.int64)
-    while _forward_buckets(*queue, st, t.width, t.hover_stop, *t.forward, t.mw, t.offs,
+    while _forward_buckets(*queue, st, t.width, t.hover_stop, *t.forward, t.mw, t.coffs,
                            t.margin, t.room, dist, pred) == _GROW:
         queue[0], queue[1] = _grown(queue[0]), _grown(queue[1])
     front = np.concatenate([queue[1][b, :queue[2][b]] for b in range(t.nb)])
@@ -484,7 +481,7 @@ def _flood_from(t: _Tables, front: np.ndarray, dist: np.ndarray, pred: np.ndarra
     stack = np.empty(max(_QUEUE_CAP, 2 * (len(front) + t.room)), dtype=np.int64)
     stack[:len(front)] = front
     st = np.array([len(front)], dtype=np.int64)
-    while _flood(stack, st, *t.forward, t.offs, t.margin, t.room, dist, pred) == _GROW:
+    while _flood(stack, st, *t.forward, t.coffs, t.margin, t.room, dist, pred) == _GROW:
         stack = _grown(stack)
 
 
@@ -517,7 +514,7 @@ def _one_cycle(t: _Tables, a: int, budget: float, back: np.ndarray, hcap: float,
     stf = np.array([np.inf])
     try:
         while _cycle_astar(keys, vals, touched, sti, stf, a, budget, back, hcap, *t.forward,
-                           t.mw, t.room, cdist, cpred) == _GROW:
+                           t.mw, t.coffs, t.room, cdist, cpred) == _GROW:
             if sti[0] + t.room > len(keys):
                 keys, vals = _grown(keys), _grown(vals)
             if sti[1] + t.room > len(touched):
@@ -537,19 +534,19 @@ def product_edges(grid: GridTS, automaton: Automaton, enabled_by_label=None) -> 
     """Return the number of edges the CSR product (:func:`~ltlplan.transys.product.build_product`)
     would store: per automaton edge, one per move out of each cell whose label enables it.
 
+    Two cells of G !obs: each has its hover and the move to the other.
+
     >>> from ltlplan.spec.automaton import buchi
-    >>> from ltlplan.workspace import workspace_from_dict
     >>> from ltlplan.transys.grid import build_grid
-    >>> ws = workspace_from_dict({"bounds": {"x": [0, 2], "y": [0, 1]},
-    ...     "grid": {"resolution": 1, "connectivity": 4}, "start": {"x": 0.5, "y": 0.5}})
-    >>> product_edges(build_grid(ws), buchi("G !obs"))
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> product_edges(build_grid(workspace_from_dict({"bounds": {"x": [0, 2], "y": [0, 1]},
+    ...     "start": {"x": 0.5, "y": 0.5}, "grid": {"resolution": 1, "connectivity": 4}})),
+    ...     buchi("G !obs"))
     4
     """
     table = _enabled(grid, automaton, enabled_by_label)
-    mdi = np.array([di for di, _, _ in grid.moves], dtype=np.int64)
-    mdj = np.array([dj for _, dj, _ in grid.moves], dtype=np.int64)
-    labels = np.ascontiguousarray(grid.label_ids, dtype=np.int32)
-    per_label = _moves_per_label(labels, len(grid.label_sets), grid.nx, grid.ny, mdi, mdj)
+    t = _Tables(grid, automaton, table)
+    per_label = _moves_per_label(t.labels, t.nl, t.nx, t.ny, t.mdi, t.mdj, t.coffs)
     return int((table.sum(axis=0).astype(np.int64) * per_label).sum())
 
 
@@ -580,10 +577,10 @@ def warm_up() -> None:
     _flood_from(t, front, dist, pred)
     _count(dist, pred, t.nq, t.accepting)
     back, _ = _reverse(t, np.array([4]), math.inf, dist, pred)
-    _closing_bounds(np.array([4]), *t.forward, t.mw, back)
+    _closing_bounds(np.array([4]), *t.forward, t.mw, t.coffs, back)
     _one_cycle(t, 4, math.inf, back, math.inf, np.full(9, np.inf),
                np.full(9, _UNSEEN, dtype=np.int32))
-    _moves_per_label(t.labels, t.nl, t.nx, t.ny, t.mdi, t.mdj)
+    _moves_per_label(t.labels, t.nl, t.nx, t.ny, t.mdi, t.mdj, t.coffs)
 
 
 class ImplicitBackend(ScalarBackend):
@@ -636,7 +633,8 @@ class ImplicitBackend(ScalarBackend):
             self._radius = float(np.max((best - self.dist[candidates]) / alpha))
         self._back, back_pred = _reverse(self.t, candidates, self._radius, self.dist,
                                          self.pred)
-        bounds, via = _closing_bounds(candidates, *self.t.forward, self.t.mw, self._back)
+        bounds, via = _closing_bounds(candidates, *self.t.forward, self.t.mw, self.t.coffs,
+                                     self._back)
         return bounds, via, back_pred
 
     def cycle(self, a: int, budget: float) -> tuple[list[int], float] | None:
