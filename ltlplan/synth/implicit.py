@@ -663,14 +663,15 @@ def optimal_lasso_implicit(grid: GridTS, automaton: Automaton, alpha: float = 1.
     ``cell * Q + q`` as in the CSR product.
 
     >>> from ltlplan.spec.automaton import buchi
-    >>> from ltlplan.workspace import workspace_from_dict
     >>> from ltlplan.transys.grid import build_grid
-    >>> ws = workspace_from_dict({"bounds": {"x": [0, 3], "y": [0, 1]},
-    ...     "grid": {"resolution": 1, "connectivity": 4}, "start": {"x": 0.5, "y": 0.5},
-    ...     "regions": [{"name": "a", "rect": {"min": [2, 0], "max": [3, 1]}}]})
-    >>> lasso, stats = optimal_lasso_implicit(build_grid(ws), buchi("G F a & G F !a"))
-    >>> lasso.prefix_cost, lasso.suffix_cost, stats.cycle_searches
-    (2.0, 2.0, 0)
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> square = {"bounds": {"x": [0, 3], "y": [0, 3]}, "start": {"x": 0.5, "y": 0.5},
+    ...     "grid": {"resolution": 1, "connectivity": 8},
+    ...     "regions": [{"name": "a", "rect": {"min": [2, 2], "max": [3, 3]}}]}
+    >>> lasso, stats = optimal_lasso_implicit(build_grid(workspace_from_dict(square)),
+    ...                                       buchi("F a"))
+    >>> round(lasso.prefix_cost ** 2, 9), lasso.suffix_cost, stats.cycle_searches
+    (8.0, 0.0, 0)
     """
     return search_lasso(ImplicitBackend(grid, automaton, enabled_by_label), alpha)
 

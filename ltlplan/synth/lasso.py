@@ -171,12 +171,12 @@ def optimal_lasso(product: Product, alpha: float = 1.0) -> tuple[Lasso | None, S
     needs its own Dijkstra.
 
     >>> from ltlplan.spec.automaton import buchi
-    >>> from ltlplan.workspace import workspace_from_dict
-    >>> ws = workspace_from_dict({"bounds": {"x": [0, 3], "y": [0, 1]},
-    ...     "grid": {"resolution": 1, "connectivity": 4}, "start": {"x": 0.5, "y": 0.5},
-    ...     "regions": [{"name": "a", "rect": {"min": [2, 0], "max": [3, 1]}}]})
     >>> from ltlplan.transys.grid import build_grid
-    >>> p = build_product(build_grid(ws), buchi("G F a & G F !a"))
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> grid = build_grid(workspace_from_dict({"bounds": {"x": [0, 3], "y": [0, 1]},
+    ...     "regions": [{"name": "a", "rect": {"min": [2, 0], "max": [3, 1]}}],
+    ...     "grid": {"resolution": 1, "connectivity": 4}, "start": {"x": 0.5, "y": 0.5}}))
+    >>> p = build_product(grid, buchi("G F a & G F !a"))
     >>> lasso, _ = optimal_lasso(p)
     >>> lasso.prefix_cost, lasso.suffix_cost
     (2.0, 2.0)

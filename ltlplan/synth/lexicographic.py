@@ -214,10 +214,10 @@ def lexicographic_lasso(product: Product, margin: np.ndarray, alpha: float = 1.0
     >>> from ltlplan.spec.automaton import buchi
     >>> from ltlplan.transys.grid import build_grid
     >>> from ltlplan.workspace import workspace_from_dict
-    >>> grid = build_grid(workspace_from_dict({"bounds": {"x": [0, 3], "y": [0, 2]},
+    >>> p = build_product(build_grid(workspace_from_dict({"bounds": {"x": [0, 3], "y": [0, 2]},
     ...     "grid": {"resolution": 1, "connectivity": 4}, "start": {"x": 0.5, "y": 0.5},
-    ...     "regions": [{"name": "a", "rect": {"min": [2, 0], "max": [3, 1]}}]}))
-    >>> lasso, _ = lexicographic_lasso(build_product(grid, buchi("F a")), np.arange(6) == 1)
+    ...     "regions": [{"name": "a", "rect": {"min": [2, 0], "max": [3, 1]}}]})), buchi("F a"))
+    >>> lasso, _ = lexicographic_lasso(p, np.arange(6) == 1)
     >>> lasso.margin_length, lasso.cost
     (0.0, 4.0)
     """
