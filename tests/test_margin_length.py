@@ -131,6 +131,20 @@ def test_gap_site_margin_length():
                                                    pytest.approx(cost, abs=1e-9))
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+@pytest.mark.parametrize("formula", ["G !obs & F goal", "G !obs & G F goal & G F !goal"])
+def test_alpha_zero_margin_first_is_the_brute_force(formula):
+    """At alpha = 0 only the prefix counts, and a candidate without a cycle must stay out
+    of the lexicographic search (its bound infinite, never 0 * inf = nan): margin length and
+    cost are still the brute force's."""
+    site = compat(LENS)
+    result = plan(workspace_from_dict(site), formula=formula, alpha=0.0)
+    assert result.classification == "possibly_feasible"
+    margin, cost = brute_lasso(site, formula, relaxed=True, alpha=0.0)
+    assert result.margin_length == pytest.approx(margin, abs=1e-6)
+    assert result.cost == pytest.approx(cost, abs=1e-9)
+
+
 @pytest.mark.parametrize("seed", range(12))
 def test_random_possibly_feasible_sites(seed):
     """Random towers across a strip, random goals and recurrences, alpha random: wherever
