@@ -38,10 +38,11 @@ from numba import njit
 
 from ltlplan.geometry.compiled import JIT_OPTIONS
 from ltlplan.spec.automaton import Automaton
-from ltlplan.synth.lasso import Lasso, SearchStats, predecessor_path
+from ltlplan.synth.lasso import Lasso, ScalarBackend
+from ltlplan.synth.search import SearchStats, predecessor_path, search_lasso
 from ltlplan.transys.grid import GridTS
 
-__all__ = ["optimal_lasso_implicit", "product_edges", "state_bytes", "warm_up"]
+__all__ = ["ImplicitBackend", "optimal_lasso_implicit", "product_edges", "state_bytes", "warm_up"]
 
 _UNSEEN = -1  # predecessor of a state no search has reached
 _FLOODED = -2  # predecessor of a state only the reachability count reached
@@ -78,8 +79,28 @@ def _cell_of(u, nq, nx):
 
 
 @njit(**JIT_OPTIONS)
+def _inner(i, j, margin, nx, ny):
+    """Return whether cell (i, j) is at least ``margin`` (the longest move) from every edge:
+    no move from it leaves the grid."""
+    return margin <= i < nx - margin and margin <= j < ny - margin
+
+
+@njit(**JIT_OPTIONS)
+def _neighbour(c, i, j, m, sign, inner, nx, ny, mdi, mdj, coffs):
+    """Return the cell that move m leads to from cell c = (i, j) (that it comes from, for
+    ``sign`` = -1), or -1 off the grid; an ``inner`` cell needs no test."""
+    if inner:
+        return c + sign * coffs[m]
+    ii = i + sign * mdi[m]
+    jj = j + sign * mdj[m]
+    if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
+        return -1
+    return jj * nx + ii
+
+
+@njit(**JIT_OPTIONS)
 def _forward_buckets(qk, qv, qs, st, width, hover_stop, nx, ny, nq, labels, nl, fptr, fdst,
-                     mdi, mdj, mw, offs, margin, room, dist, pred):
+                     mdi, mdj, mw, coffs, margin, room, dist, pred):
     """Dijkstra over the forward product into ``dist`` / ``pred`` from the queue's states.
 
     ``st`` = [bucket, live entries, found]: found is the least-distance state whose
@@ -103,16 +124,11 @@ def _forward_buckets(qk, qv, qs, st, width, hover_stop, nx, ny, nq, labels, nl, 
             row = q * nl + labels[c]
             if hover_stop[row] and (found < 0 or d < dist[found]):
                 found = u
-            inner = margin <= i < nx - margin and margin <= j < ny - margin
+            inner = _inner(i, j, margin, nx, ny)
             for m in range(mdi.shape[0]):
-                if inner:
-                    base = u - q + offs[m]
-                else:
-                    ii = i + mdi[m]
-                    jj = j + mdj[m]
-                    if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
-                        continue
-                    base = (jj * nx + ii) * nq
+                base = _neighbour(c, i, j, m, 1, inner, nx, ny, mdi, mdj, coffs) * nq
+                if base < 0:
+                    continue
                 nd = d + mw[m]
                 for e in range(fptr[row], fptr[row + 1]):
                     v = base + fdst[e]
@@ -154,16 +170,11 @@ def _reverse_buckets(qk, qv, qs, st, width, limit, nx, ny, nq, labels, nl, bptr,
             if d > dist[v] or d > limit:
                 continue
             c2, q2, i2, j2 = _cell_of(v, nq, nx)
-            inner = margin <= i2 < nx - margin and margin <= j2 < ny - margin
+            inner = _inner(i2, j2, margin, nx, ny)
             for m in range(mdi.shape[0]):
-                if inner:
-                    c = c2 - coffs[m]
-                else:
-                    i = i2 - mdi[m]
-                    j = j2 - mdj[m]
-                    if i < 0 or i >= nx or j < 0 or j >= ny:
-                        continue
-                    c = j * nx + i
+                c = _neighbour(c2, i2, j2, m, -1, inner, nx, ny, mdi, mdj, coffs)
+                if c < 0:
+                    continue
                 row = q2 * nl + labels[c]
                 nd = d + mw[m]
                 for e in range(bptr[row], bptr[row + 1]):
@@ -198,7 +209,7 @@ def _unfence(out):
 
 
 @njit(**JIT_OPTIONS)
-def _flood(stack, st, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, offs, margin, room,
+def _flood(stack, st, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, coffs, margin, room,
            dist, pred):
     """Mark (pred = -2) every state reachable from the stack's that no search reached.
     ``st`` = [stack size]."""
@@ -212,16 +223,11 @@ def _flood(stack, st, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, offs, margin
         u = stack[size]
         c, q, i, j = _cell_of(u, nq, nx)
         row = q * nl + labels[c]
-        inner = margin <= i < nx - margin and margin <= j < ny - margin
+        inner = _inner(i, j, margin, nx, ny)
         for m in range(mdi.shape[0]):
-            if inner:
-                base = u - q + offs[m]
-            else:
-                ii = i + mdi[m]
-                jj = j + mdj[m]
-                if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
-                    continue
-                base = (jj * nx + ii) * nq
+            base = _neighbour(c, i, j, m, 1, inner, nx, ny, mdi, mdj, coffs) * nq
+            if base < 0:
+                continue
             for e in range(fptr[row], fptr[row + 1]):
                 v = base + fdst[e]
                 if pred[v] == _UNSEEN and not dist[v] < math.inf:
@@ -246,7 +252,7 @@ def _count(dist, pred, nq, accepting):
 
 
 @njit(**JIT_OPTIONS)
-def _closing_bounds(cands, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, mw, back):
+def _closing_bounds(cands, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, mw, coffs, back):
     """Per candidate: min over its moves out of weight + ``back`` (the reversed search's
     distances), and the state that attains it (-1 for none)."""
     bounds = np.full(cands.shape[0], np.inf)
@@ -257,11 +263,10 @@ def _closing_bounds(cands, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, mw, bac
         row = q * nl + labels[c]
         for e in range(fptr[row], fptr[row + 1]):
             for m in range(mdi.shape[0]):
-                ii = i + mdi[m]
-                jj = j + mdj[m]
-                if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
+                c2 = _neighbour(c, i, j, m, 1, False, nx, ny, mdi, mdj, coffs)
+                if c2 < 0:
                     continue
-                v = (jj * nx + ii) * nq + fdst[e]
+                v = c2 * nq + fdst[e]
                 val = mw[m] + back[v]
                 if via[k] < 0 or val < bounds[k]:
                     bounds[k] = val
@@ -312,7 +317,7 @@ def _heap_pop(keys, vals, size):
 
 @njit(**JIT_OPTIONS)
 def _cycle_astar(keys, vals, touched, sti, stf, a, limit, back, hcap, nx, ny, nq, labels,
-                 nl, fptr, fdst, mdi, mdj, mw, room, dist, pred):
+                 nl, fptr, fdst, mdi, mdj, mw, coffs, room, dist, pred):
     """The cheapest cycle through ``a``, by A* from a back to a into ``dist`` / ``pred``
     (inf / -1 on entry), with the heuristic min(back, hcap): ``back`` is the reversed
     search's distance to the nearest candidate, a lower bound on the way to a, exact up to
@@ -335,11 +340,9 @@ def _cycle_astar(keys, vals, touched, sti, stf, a, limit, back, hcap, nx, ny, nq
         c, q, i, j = _cell_of(u, nq, nx)
         row = q * nl + labels[c]
         for m in range(mdi.shape[0]):
-            ii = i + mdi[m]
-            jj = j + mdj[m]
-            if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
+            base = _neighbour(c, i, j, m, 1, False, nx, ny, mdi, mdj, coffs) * nq
+            if base < 0:
                 continue
-            base = (jj * nx + ii) * nq
             nd = g + mw[m]
             for e in range(fptr[row], fptr[row + 1]):
                 v = base + fdst[e]
@@ -363,16 +366,12 @@ def _cycle_astar(keys, vals, touched, sti, stf, a, limit, back, hcap, nx, ny, nq
 
 
 @njit(**JIT_OPTIONS)
-def _moves_per_label(labels, nl, nx, ny, mdi, mdj):
+def _moves_per_label(labels, nl, nx, ny, mdi, mdj, coffs):
     """Return, per label id, the number of (cell, move) pairs that stay inside the grid."""
     out = np.zeros(nl, dtype=np.int64)
     for c in range(labels.shape[0]):
-        i = c % nx
-        j = c // nx
         for m in range(mdi.shape[0]):
-            ii = i + mdi[m]
-            jj = j + mdj[m]
-            if 0 <= ii < nx and 0 <= jj < ny:
+            if _neighbour(c, c % nx, c // nx, m, 1, False, nx, ny, mdi, mdj, coffs) >= 0:
                 out[labels[c]] += 1
     return out
 
@@ -396,7 +395,6 @@ class _Tables:
         self.mdj = np.array([dj for _, dj, _ in grid.moves], dtype=np.int64)
         self.mw = np.array([w for _, _, w in grid.moves], dtype=np.float64)
         self.coffs = self.mdj * grid.nx + self.mdi
-        self.offs = self.coffs * nq
         self.margin = int(np.abs(np.concatenate([self.mdi, self.mdj, [0]])).max())
         positive = self.mw[self.mw > 0]
         self.width = float(positive.min()) if len(positive) else 1.0
@@ -472,7 +470,7 @@ def _prefix(t: _Tables, init: int, dist: np.ndarray, pred: np.ndarray):
     in its queue)."""
     queue = _buckets(t, np.array([init]), dist)
     st = np.array([0, 1, -1], dtype=np.int64)
-    while _forward_buckets(*queue, st, t.width, t.hover_stop, *t.forward, t.mw, t.offs,
+    while _forward_buckets(*queue, st, t.width, t.hover_stop, *t.forward, t.mw, t.coffs,
                            t.margin, t.room, dist, pred) == _GROW:
         queue[0], queue[1] = _grown(queue[0]), _grown(queue[1])
     front = np.concatenate([queue[1][b, :queue[2][b]] for b in range(t.nb)])
@@ -483,7 +481,7 @@ def _flood_from(t: _Tables, front: np.ndarray, dist: np.ndarray, pred: np.ndarra
     stack = np.empty(max(_QUEUE_CAP, 2 * (len(front) + t.room)), dtype=np.int64)
     stack[:len(front)] = front
     st = np.array([len(front)], dtype=np.int64)
-    while _flood(stack, st, *t.forward, t.offs, t.margin, t.room, dist, pred) == _GROW:
+    while _flood(stack, st, *t.forward, t.coffs, t.margin, t.room, dist, pred) == _GROW:
         stack = _grown(stack)
 
 
@@ -516,7 +514,7 @@ def _one_cycle(t: _Tables, a: int, budget: float, back: np.ndarray, hcap: float,
     stf = np.array([np.inf])
     try:
         while _cycle_astar(keys, vals, touched, sti, stf, a, budget, back, hcap, *t.forward,
-                           t.mw, t.room, cdist, cpred) == _GROW:
+                           t.mw, t.coffs, t.room, cdist, cpred) == _GROW:
             if sti[0] + t.room > len(keys):
                 keys, vals = _grown(keys), _grown(vals)
             if sti[1] + t.room > len(touched):
@@ -536,19 +534,19 @@ def product_edges(grid: GridTS, automaton: Automaton, enabled_by_label=None) -> 
     """Return the number of edges the CSR product (:func:`~ltlplan.transys.product.build_product`)
     would store: per automaton edge, one per move out of each cell whose label enables it.
 
+    Two cells of G !obs: each has its hover and the move to the other.
+
     >>> from ltlplan.spec.automaton import buchi
-    >>> from ltlplan.workspace import workspace_from_dict
     >>> from ltlplan.transys.grid import build_grid
-    >>> ws = workspace_from_dict({"bounds": {"x": [0, 2], "y": [0, 1]},
-    ...     "grid": {"resolution": 1, "connectivity": 4}, "start": {"x": 0.5, "y": 0.5}})
-    >>> product_edges(build_grid(ws), buchi("G !obs"))
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> product_edges(build_grid(workspace_from_dict({"bounds": {"x": [0, 2], "y": [0, 1]},
+    ...     "start": {"x": 0.5, "y": 0.5}, "grid": {"resolution": 1, "connectivity": 4}})),
+    ...     buchi("G !obs"))
     4
     """
     table = _enabled(grid, automaton, enabled_by_label)
-    mdi = np.array([di for di, _, _ in grid.moves], dtype=np.int64)
-    mdj = np.array([dj for _, dj, _ in grid.moves], dtype=np.int64)
-    labels = np.ascontiguousarray(grid.label_ids, dtype=np.int32)
-    per_label = _moves_per_label(labels, len(grid.label_sets), grid.nx, grid.ny, mdi, mdj)
+    t = _Tables(grid, automaton, table)
+    per_label = _moves_per_label(t.labels, t.nl, t.nx, t.ny, t.mdi, t.mdj, t.coffs)
     return int((table.sum(axis=0).astype(np.int64) * per_label).sum())
 
 
@@ -579,17 +577,84 @@ def warm_up() -> None:
     _flood_from(t, front, dist, pred)
     _count(dist, pred, t.nq, t.accepting)
     back, _ = _reverse(t, np.array([4]), math.inf, dist, pred)
-    _closing_bounds(np.array([4]), *t.forward, t.mw, back)
+    _closing_bounds(np.array([4]), *t.forward, t.mw, t.coffs, back)
     _one_cycle(t, 4, math.inf, back, math.inf, np.full(9, np.inf),
                np.full(9, _UNSEEN, dtype=np.int32))
-    _moves_per_label(t.labels, t.nl, t.nx, t.ny, t.mdi, t.mdj)
+    _moves_per_label(t.labels, t.nl, t.nx, t.ny, t.mdi, t.mdj, t.coffs)
+
+
+class ImplicitBackend(ScalarBackend):
+    """The lasso search's searches as the compiled kernels over the implicit product (see the
+    module's docstring): the prefix search stops at the first hover loop, the reversed search
+    at the largest budget a cheaper candidate has left, cycle searches are A*."""
+
+    name = "implicit"
+
+    def __init__(self, grid: GridTS, automaton: Automaton, enabled_by_label=None) -> None:
+        self.t = _Tables(grid, automaton, _enabled(grid, automaton, enabled_by_label))
+        self.n = grid.num_cells * self.t.nq
+        self.initial = grid.start * self.t.nq + automaton.initial
+        self._hover = -1
+        self._radius = math.inf
+        self._cycle_arrays: tuple[np.ndarray, np.ndarray] | None = None
+
+    @classmethod
+    def of(cls, grid: GridTS, automaton: Automaton, product=None) -> ImplicitBackend:
+        return cls(grid, automaton)  # a CSR product, if built, is not read
+
+    def search_prefix(self) -> tuple[int, int]:
+        t = self.t
+        self.dist = np.full(self.n, np.inf)
+        self.pred = np.full(self.n, _UNSEEN, dtype=_index_dtype(self.n))
+        self._hover, front = _prefix(t, self.initial, self.dist, self.pred)
+        if self._hover >= 0:
+            _flood_from(t, front, self.dist, self.pred)
+        del front
+        reached, reached_accepting = _count(self.dist, self.pred, t.nq, t.accepting)
+        return int(reached), int(reached_accepting)
+
+    def hover(self) -> int | None:
+        return None if self._hover < 0 else int(self._hover)
+
+    def candidates(self, below: float | None) -> np.ndarray:
+        """The accepting states below ``below`` by distance (ties by state number, as the CSR
+        backend orders them)."""
+        below = math.inf if below is None else below
+        t, dist = self.t, self.dist
+        cols = [np.flatnonzero(dist[q::t.nq] < below) * t.nq + q
+                for q in np.flatnonzero(t.accepting)]
+        cands = np.sort(np.concatenate(cols)) if cols else np.zeros(0, dtype=np.int64)
+        return cands[np.argsort(dist[cands], kind="stable")]
+
+    def closing_bounds(self, candidates: np.ndarray, best: float | None, alpha: float):
+        """The reversed search goes no farther than the largest budget any candidate has
+        left (the radius, also the cap of the cycle searches' heuristic)."""
+        if best is not None and alpha > 0:
+            self._radius = float(np.max((best - self.dist[candidates]) / alpha))
+        self._back, back_pred = _reverse(self.t, candidates, self._radius, self.dist,
+                                         self.pred)
+        bounds, via = _closing_bounds(candidates, *self.t.forward, self.t.mw, self.t.coffs,
+                                     self._back)
+        return bounds, via, back_pred
+
+    def cycle(self, a: int, budget: float) -> tuple[list[int], float] | None:
+        """With a recurrence formula the initial state is often accepting and often on no
+        cycle, which only a search of everything reachable shows: the prefix search is that
+        search when it ran to the end (no hover loop stopped it)."""
+        if a == self.initial and self._hover < 0:
+            return _cycle_through_init(self.t, a, self.dist, self.pred, budget)
+        if self._cycle_arrays is None:  # 12 bytes a state: only when a search needs them
+            self._cycle_arrays = (np.full(self.n, np.inf),
+                                  np.full(self.n, _UNSEEN, dtype=self.pred.dtype))
+        return _one_cycle(self.t, a, budget, self._back, self._radius, *self._cycle_arrays)
 
 
 def optimal_lasso_implicit(grid: GridTS, automaton: Automaton, alpha: float = 1.0,
                            enabled_by_label=None) -> tuple[Lasso | None, SearchStats]:
     """Return the accepting lasso of least ``prefix + alpha * suffix`` cost, or None, with
     the search's statistics: what :func:`~ltlplan.synth.lasso.optimal_lasso` returns on
-    ``build_product(grid, automaton)``, at the same cost, without building the product.
+    ``build_product(grid, automaton)``, at the same cost, without building the product
+    (:func:`~ltlplan.synth.search.search_lasso` by the ``"implicit"`` backend).
 
     ``enabled_by_label`` (automaton edges x label sets, bool) defaults to
     ``automaton.enabled(grid.label_sets)``, as the CSR product reads it;
@@ -598,99 +663,17 @@ def optimal_lasso_implicit(grid: GridTS, automaton: Automaton, alpha: float = 1.
     ``cell * Q + q`` as in the CSR product.
 
     >>> from ltlplan.spec.automaton import buchi
-    >>> from ltlplan.workspace import workspace_from_dict
     >>> from ltlplan.transys.grid import build_grid
-    >>> ws = workspace_from_dict({"bounds": {"x": [0, 3], "y": [0, 1]},
-    ...     "grid": {"resolution": 1, "connectivity": 4}, "start": {"x": 0.5, "y": 0.5},
-    ...     "regions": [{"name": "a", "rect": {"min": [2, 0], "max": [3, 1]}}]})
-    >>> lasso, stats = optimal_lasso_implicit(build_grid(ws), buchi("G F a & G F !a"))
-    >>> lasso.prefix_cost, lasso.suffix_cost, stats.cycle_searches
-    (2.0, 2.0, 0)
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> square = {"bounds": {"x": [0, 3], "y": [0, 3]}, "start": {"x": 0.5, "y": 0.5},
+    ...     "grid": {"resolution": 1, "connectivity": 8},
+    ...     "regions": [{"name": "a", "rect": {"min": [2, 2], "max": [3, 3]}}]}
+    >>> lasso, stats = optimal_lasso_implicit(build_grid(workspace_from_dict(square)),
+    ...                                       buchi("F a"))
+    >>> round(lasso.prefix_cost ** 2, 9), lasso.suffix_cost, stats.cycle_searches
+    (8.0, 0.0, 0)
     """
-    if alpha < 0 or not math.isfinite(alpha):
-        raise ValueError("alpha must be a finite number >= 0")
-    t = _Tables(grid, automaton, _enabled(grid, automaton, enabled_by_label))
-    n = grid.num_cells * t.nq
-    dist = np.full(n, np.inf)
-    pred = np.full(n, _UNSEEN, dtype=_index_dtype(n))
-    init = grid.start * t.nq + automaton.initial
-    hover, front = _prefix(t, init, dist, pred)
-    if hover >= 0:
-        _flood_from(t, front, dist, pred)
-    del front
-    reached, reached_accepting = _count(dist, pred, t.nq, t.accepting)
-    best = None if hover < 0 else (float(dist[hover]), int(hover), [int(hover)], 0.0)
-    cands = _candidates(dist, t, math.inf if best is None else best[0])
-    best, searches = _settle_cycles(t, cands, dist, pred, alpha, best, init)
-    stats = SearchStats(int(reached), int(reached_accepting), searches)
-    if best is None:
-        return None, stats
-    _, a, cycle, cycle_cost = best
-    prefix = predecessor_path(pred, init, a)[:-1]
-    return Lasso(tuple(prefix), tuple(cycle), float(dist[a]), float(cycle_cost), alpha), stats
-
-
-def _candidates(dist: np.ndarray, t: _Tables, below: float) -> np.ndarray:
-    """Return the accepting states with a distance below ``below``, by distance (ties by
-    state number, as the CSR path orders them)."""
-    cols = [np.flatnonzero(dist[q::t.nq] < below) * t.nq + q
-            for q in np.flatnonzero(t.accepting)]
-    cands = np.sort(np.concatenate(cols)) if cols else np.zeros(0, dtype=np.int64)
-    return cands[np.argsort(dist[cands], kind="stable")]
-
-
-def _settle_cycles(t: _Tables, cands: np.ndarray, dist: np.ndarray, pred: np.ndarray,
-                   alpha: float, best, init: int):
-    """Return (best lasso as (total, state, cycle, cycle cost) or None, cycle searches run):
-    the candidates in order of their bound, exact bounds taken as they are, the others by
-    their own bounded cycle search (see :func:`~ltlplan.synth.lasso.optimal_lasso`). The
-    initial state's cycle search is the prefix search itself when that one ran to the end
-    (``best`` is None): with a recurrence formula the initial state is often accepting and
-    often on no cycle, which only a search of everything reachable would otherwise show."""
-    if len(cands) == 0:
-        return best, 0
-    radius = math.inf
-    if best is not None and alpha > 0:
-        radius = float(np.max((best[0] - dist[cands]) / alpha))
-    back, back_pred = _reverse(t, cands, radius, dist, pred)
-    bounds, via = _closing_bounds(cands, *t.forward, t.mw, back)
-    with np.errstate(invalid="ignore"):  # 0 * inf where alpha = 0: no cycle, never taken
-        totals = dist[cands] + alpha * bounds
-    complete = best is None
-    cycle_arrays = None
-    searches = 0
-    for k in np.argsort(totals, kind="stable"):
-        a = int(cands[k])
-        if not np.isfinite(totals[k]) or (best is not None and totals[k] >= best[0]):
-            break
-        way = _to_source(back_pred, int(via[k]))
-        if way[-1] == a:
-            cycle, cycle_cost = [a, *way[:-1]], float(bounds[k])
-        else:
-            budget = math.inf if (best is None or alpha == 0) else (best[0] - dist[a]) / alpha
-            if a == init and complete:
-                found = _cycle_through_init(t, init, dist, pred, budget)
-            else:
-                if cycle_arrays is None:  # 12 bytes a state: only when a search needs them
-                    cycle_arrays = (np.full(len(dist), np.inf),
-                                    np.full(len(dist), _UNSEEN, dtype=pred.dtype))
-                found = _one_cycle(t, a, budget, back, radius, *cycle_arrays)
-            searches += 1
-            if found is None:
-                continue
-            cycle, cycle_cost = found
-        total = dist[a] + alpha * cycle_cost
-        if best is None or total < best[0]:
-            best = (float(total), a, cycle, cycle_cost)
-    return best, searches
-
-
-def _to_source(back_pred: np.ndarray, state: int) -> list[int]:
-    """Return the states from ``state`` along the reversed search's way to its source."""
-    way = [state]
-    while back_pred[way[-1]] >= 0:
-        way.append(int(back_pred[way[-1]]))
-    return way
+    return search_lasso(ImplicitBackend(grid, automaton, enabled_by_label), alpha)
 
 
 def _cycle_through_init(t: _Tables, init: int, dist: np.ndarray, pred: np.ndarray,
