@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 
 from ltlplan import robustness
 from ltlplan.export.files import Staging
-from ltlplan.paths.verify import lasso_path, split_waypoints
+from ltlplan.paths.lasso import LassoPath
 from ltlplan.workspace import Workspace
 
 #: The suffixes of an inspection corridor's end parts (``span1_start`` of ``span1``).
@@ -197,8 +197,7 @@ def save_plan(result, path: str | Path) -> Path:
     if wps:
         ax.plot([w.x for w in wps], [w.y for w in wps], "ko", ms=3, label="waypoints")
         if result.relaxed:
-            pre, suf = split_waypoints(wps)
-            draw_margins(ax, ws, lasso_path(ws.start[:2], pre, suf))
+            draw_margins(ax, ws, LassoPath.of(wps, ws.start[:2]).lap())
     ax.plot(*ws.start[:2], "b^", ms=8, label="start")
     cost = "no plan" if result.cost is None else f"cost {result.cost:.2f}"
     ax.set_title(f"{ws.name or Path(ws.path).stem}: {result.classification}, {cost}")

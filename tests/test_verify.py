@@ -17,14 +17,13 @@ from shapely.geometry import LineString, Point
 from ltlplan.exceptions import InputError
 from ltlplan.geometry import labels_at, segment_samples
 from ltlplan.interfaces import spot as spot_tool
+from ltlplan.paths.lasso import LassoPath
 from ltlplan.paths.verify import (
     lasso_letters,
-    lasso_path,
     letter_runs,
     margin_entries,
     path_clearance,
     path_letters,
-    split_waypoints,
     verify_lasso,
     word_accepted,
 )
@@ -402,7 +401,7 @@ def test_no_obstacles_and_hovering():
     assert v.ok and v.clearance == math.inf and v.nearest is None
     assert v.letters == ((frozenset(),), (frozenset({"goal"}),))
     assert v.to_dict()["clearance"] is None
-    assert lasso_path((0, 0), [], [(1, 1)]) == [(0.0, 0.0), (1.0, 1.0), (1.0, 1.0)]
+    assert LassoPath((0, 0), (), ((1, 1),)).lap() == [(0.0, 0.0), (1.0, 1.0), (1.0, 1.0)]
 
 
 # ================================================================ (e) a shipped plan
@@ -413,7 +412,7 @@ def test_shipped_plan_verifies():
 
     result = plan("workspaces/paper_fig1.yaml")
     ws = result.workspace
-    prefix, suffix = split_waypoints(result.waypoints)
+    prefix, suffix = result.path.prefix, result.path.cycle
     v = verify_lasso(ws, result.spec, ws.start[:2], prefix, suffix)
     assert v.word and v.clearance > 0 and v.ok, v.message()
     assert v.margins == ()
@@ -421,4 +420,4 @@ def test_shipped_plan_verifies():
     assert verify_lasso(ws, result.formula, ws.start[:2], prefix, suffix).word
     assert verify_lasso(ws, buchi(result.formula), ws.start[:2], prefix, suffix).word
     assert v.clearance == pytest.approx(
-        _shapely_clearance(ws, lasso_path(ws.start[:2], prefix, suffix), "safety_radius"))
+        _shapely_clearance(ws, LassoPath(ws.start[:2], prefix, suffix).lap(), "safety_radius"))

@@ -19,8 +19,8 @@ from ltlplan.spec.automaton import Automaton
 from ltlplan.workspace import Workspace
 
 __all__ = [
-    "Clearance", "MarginEntry", "Verification", "lasso_letters", "lasso_path", "letter_runs",
-    "margin_entries", "path_clearance", "path_letters", "split_waypoints", "verify_lasso",
+    "Clearance", "MarginEntry", "Verification", "lasso_letters", "letter_runs",
+    "margin_entries", "path_clearance", "path_letters", "verify_lasso",
     "word_accepted",
 ]
 
@@ -114,24 +114,6 @@ def lasso_letters(ws: Workspace, start, prefix, suffix, relaxed: bool = False,
     if len(cycle) > 1 and cycle[-1] == cycle[0]:
         cycle.pop()
     return pre, cycle
-
-
-def lasso_path(start, prefix, suffix) -> list[Point2]:
-    """Return one lap of a lasso as a polyline (:meth:`LassoPath.lap`): start, prefix,
-    suffix, and back to the first suffix point. Its legs are numbered in this order (leg k
-    from point k to point k + 1).
-
-    >>> lasso_path((0, 0), [(1, 0)], [(2, 0), (2, 1)])
-    [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (2.0, 1.0), (2.0, 0.0)]
-    """
-    return LassoPath(start, tuple(prefix), tuple(suffix)).lap()
-
-
-def split_waypoints(waypoints) -> tuple[list[Point2], list[Point2]]:
-    """Return a plan's waypoints as (prefix points, suffix points), by their ``phase``
-    (:meth:`LassoPath.of`)."""
-    path = LassoPath.of(waypoints)
-    return list(path.prefix), list(path.cycle)
 
 
 # ================================================================ clearance
@@ -245,7 +227,7 @@ class Verification:
 
     ``clearance`` is against bare safety radii, ``physical_clearance`` against physical
     radii (both ``inf`` without obstacles); ``nearest`` and ``leg`` name the obstacle and the
-    leg (index in :func:`lasso_path` order) of the clearance that decides ``ok``: the safety
+    leg (index in :meth:`LassoPath.lap` order) of the clearance that decides ``ok``: the safety
     one, or for a ``relaxed`` path the physical one. ``letters`` is the lasso word
     (prefix letters, cycle letters) and ``margins`` every safety radius entered, deepest
     first.
@@ -316,7 +298,7 @@ def verify_lasso(ws: Workspace, automaton_or_formula, start, prefix, suffix,
 
     The word is read with the radii in force (physical ones for relaxable obstacles when
     ``relaxed``) plus ``inflate``, and judged by :func:`word_accepted`; clearances are
-    measured over one lap (:func:`lasso_path`) against bare radii and compared with
+    measured over one lap (:meth:`LassoPath.lap`) against bare radii and compared with
     ``required`` (the planning inflation). Obstacles named in ``exempt`` (those the formula
     asks to reach) count for the word only.
 
@@ -332,7 +314,7 @@ the path's label word is not accepted by the formula")
     """
     pre, cycle = lasso_letters(ws, start, prefix, suffix, relaxed, inflate)
     word = word_accepted(automaton_or_formula, pre, cycle, ws.aps)
-    path = lasso_path(start, prefix, suffix)
+    path = LassoPath(start, tuple(prefix), tuple(suffix)).lap()
     kept = tuple(o for o in ws.obstacles if o.name not in exempt)
     clear = path_clearance(replace(ws, obstacles=kept) if exempt else ws, path)
     name, leg = ((clear.physical_obstacle, clear.physical_leg) if relaxed

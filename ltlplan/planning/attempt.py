@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ltlplan.geometry import OBS, labels_at
-from ltlplan.paths.verify import Verification, split_waypoints, verify_lasso
+from ltlplan.paths.lasso import LassoPath
+from ltlplan.paths.verify import Verification, verify_lasso
 from ltlplan.paths.waypoints import Waypoint, run_waypoints
 from ltlplan.planning.resources import uses_implicit
 from ltlplan.planning.result import RunPoint
@@ -154,8 +155,8 @@ def attempt(mission: Mission, planned: Workspace, grid_of: GridOf, relaxed: bool
     waypoints = tuple(run_waypoints(planned, [(p.x, p.y, p.labels) for p in prefix],
                                     [(p.x, p.y, p.labels) for p in suffix], relaxed))
     progress("verification")
-    pre, suf = split_waypoints(waypoints)
-    verification = verify_lasso(mission.bare, mission.formula, mission.bare.start[:2], pre,
-                                suf, required=mission.inflate, relaxed=relaxed,
-                                exempt=mission.targets)
+    path = LassoPath.of(waypoints)
+    verification = verify_lasso(mission.bare, mission.formula, mission.bare.start[:2],
+                                path.prefix, path.cycle, required=mission.inflate,
+                                relaxed=relaxed, exempt=mission.targets)
     return Attempt(grid, product, lasso, stats, prefix, suffix, waypoints, verification)

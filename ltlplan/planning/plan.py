@@ -13,7 +13,7 @@ import shapely
 from ltlplan import robustness
 from ltlplan.exceptions import InputError
 from ltlplan.interfaces import spot as spot_tool
-from ltlplan.paths.verify import lasso_path, split_waypoints
+from ltlplan.paths.lasso import LassoPath
 from ltlplan.planning.attempt import (
     Attempt,
     Mission,
@@ -177,8 +177,7 @@ def _stats(automaton: Automaton, product: Product | None, stats: SearchStats,
 def _closer_than(site: _Site, attempt: Attempt, metres: float) -> list[str]:
     """Return the obstacles whose bare safety radius the attempt's path comes within
     ``metres`` of (the targets aside)."""
-    pre, suf = split_waypoints(attempt.waypoints)
-    path = shapely.LineString(lasso_path(site.bare.start[:2], pre, suf))
+    path = shapely.LineString(LassoPath.of(attempt.waypoints, site.bare.start[:2]).lap())
     return [o.name for o in site.bare.obstacles if o.name not in site.targets
             and shapely.distance(path, o.geometry) - o.safety_radius < metres]
 
