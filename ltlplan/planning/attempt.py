@@ -23,8 +23,7 @@ from ltlplan.paths.waypoints import Waypoint, run_waypoints
 from ltlplan.planning.resources import uses_implicit
 from ltlplan.planning.result import RunPoint
 from ltlplan.spec.automaton import Automaton
-from ltlplan.synth.lasso import Lasso
-from ltlplan.synth.lexicographic import MarginLasso
+from ltlplan.synth.lasso import Lasso, MarginLasso
 from ltlplan.synth.search import SearchStats, find_lasso
 from ltlplan.transys.grid import GridTS
 from ltlplan.transys.product import Product
@@ -106,18 +105,27 @@ class Attempt:
         return float(self.lasso.margin_length) if isinstance(self.lasso, MarginLasso) else 0.0
 
 
+#: Below this many product states the heap backend searches: its Python loop costs less
+#: there (about 1 us an edge, 40 ms at 10^4 states) than loading scipy's sparse graphs
+#: (about 0.3 s of CPU, which a short ``check`` would otherwise spend on nothing else).
+HEAP_BELOW = 10_000
+
+
 def backend_for(cells: int, num_q: int, relaxed: bool = False) -> str:
     """Return the name of the lasso-search backend for a grid of ``cells`` cells and an
     automaton of ``num_q`` states: the lexicographic one with physical radii (``relaxed``),
-    else by size (:func:`~ltlplan.planning.resources.uses_implicit`: the compiled implicit
-    search where building the CSR product would cost more than loading the kernels).
+    else by size: the heap search below :data:`HEAP_BELOW` product states, the compiled
+    implicit search where building the CSR product would cost more than loading the kernels
+    (:func:`~ltlplan.planning.resources.uses_implicit`), scipy's between.
 
-    >>> backend_for(10**6, 4), backend_for(100, 4), backend_for(100, 4, relaxed=True)
-    ('implicit', 'csr', 'lexicographic')
+    >>> [backend_for(c, 4) for c in (100, 10**5, 10**6)], backend_for(100, 4, relaxed=True)
+    (['heap', 'csr', 'implicit'], 'lexicographic')
     """
     if relaxed:
         return "lexicographic"
-    return "implicit" if uses_implicit(cells, num_q) else "csr"
+    if uses_implicit(cells, num_q):
+        return "implicit"
+    return "heap" if cells * num_q < HEAP_BELOW else "csr"
 
 
 def _run_points(ws: Workspace, grid: GridTS, num_q: int, states, relaxed: bool

@@ -158,7 +158,7 @@ def _search(site: _Site, warnings: list[str], progress: Progress):
 def _stats(automaton: Automaton, product: Product | None, stats: SearchStats,
            grid: GridTS) -> dict:
     if product is not None:
-        edges = int(product.matrix.nnz)
+        edges = product.csr.nnz
     else:
         from ltlplan.synth.implicit import product_edges
 

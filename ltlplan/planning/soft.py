@@ -28,8 +28,7 @@ from ltlplan.planning.diagnosis import infeasible_reason
 from ltlplan.planning.result import FEASIBLE, PARTIAL
 from ltlplan.spec.automaton import Automaton, buchi
 from ltlplan.spec.formula import SoftTask, Spec, obstacle_warnings
-from ltlplan.synth.lasso import Lasso
-from ltlplan.synth.lexicographic import TOLERANCE
+from ltlplan.synth.lasso import TOLERANCE, Lasso
 from ltlplan.synth.search import SearchStats, find_lasso
 from ltlplan.transys.grid import GridTS, build_grid, label_polarity
 from ltlplan.workspace import Workspace

@@ -18,7 +18,7 @@ import numpy as np
 
 from ltlplan.transys.csr import Csr
 
-__all__ = ["NO_PRED", "dijkstra"]
+__all__ = ["NO_PRED", "Csr", "dijkstra"]
 
 #: The predecessor of a source or of an unreached state, as scipy writes it.
 NO_PRED = -9999

@@ -1,20 +1,21 @@
 """The cheapest accepting lasso of a product graph: the lasso value, the scalar cost order,
-and the ``"csr"`` backend of :mod:`ltlplan.synth.search` (scipy's compiled Dijkstra on the
-CSR product)."""
+and the backends of :mod:`ltlplan.synth.search` on the CSR product: ``"csr"`` (scipy's
+compiled Dijkstra) and ``"heap"`` (:mod:`ltlplan.synth.heap`, the same answers without
+loading scipy, for small products)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse.csgraph import dijkstra
 
 from ltlplan.spec.automaton import Automaton
+from ltlplan.synth import heap
 from ltlplan.synth.search import SearchStats, predecessor_path, scaled, search_lasso
 from ltlplan.transys.grid import GridTS
 from ltlplan.transys.product import Product, build_product
 
-__all__ = ["CsrBackend", "Lasso", "ScalarBackend", "ScalarCosts", "SearchStats",
+__all__ = ["TOLERANCE", "CsrBackend", "HeapBackend", "Lasso", "MarginLasso", "ScalarBackend", "ScalarCosts", "SearchStats",
            "optimal_lasso", "predecessor_path"]
 
 
@@ -35,6 +36,24 @@ class Lasso:
     @property
     def cost(self) -> float:
         return self.prefix_cost + self.alpha * self.suffix_cost
+
+
+#: Margin lengths (metres) closer than this are equal: sums of the same moves taken in
+#: another order differ by rounding only.
+TOLERANCE = 1e-7
+
+
+@dataclass(frozen=True)
+class MarginLasso(Lasso):
+    """A :class:`Lasso` with the margin length of its prefix and of its suffix (metres)."""
+
+    prefix_margin: float = 0.0
+    suffix_margin: float = 0.0
+
+    @property
+    def margin_length(self) -> float:
+        """``prefix_margin + alpha * suffix_margin``, the objective minimised first."""
+        return self.prefix_margin + self.alpha * self.suffix_margin
 
 
 class ScalarCosts:
@@ -117,25 +136,33 @@ class CsrBackend(ScalarBackend):
     def of(cls, grid: GridTS, automaton: Automaton, product: Product | None) -> CsrBackend:
         return cls(product if product is not None else build_product(grid, automaton))
 
+    def _dijkstra(self, reverse: bool, sources, limit: float = np.inf
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """Return (distances, predecessors) from the nearest of ``sources`` over the
+        product (its reverse when ``reverse``), no farther than ``limit``."""
+        from scipy.sparse.csgraph import dijkstra
+
+        matrix = self.product.matrix.T.tocsr() if reverse else self.product.matrix
+        return dijkstra(matrix, directed=True, indices=sources, limit=limit,
+                        return_predecessors=True, min_only=True)[:2]
+
     def search_prefix(self) -> tuple[int, int]:
-        self.dist, self.pred = dijkstra(self.product.matrix, directed=True,
-                                        indices=self.initial, return_predecessors=True)
+        self.dist, self.pred = self._dijkstra(False, self.initial)
         reachable = np.isfinite(self.dist)
         cands = np.flatnonzero(reachable & self.product.accepting_mask)
         self._all = cands[np.argsort(self.dist[cands], kind="stable")]
         return int(reachable.sum()), len(self._all)
 
     def hover(self) -> int | None:
-        return hover_state(self.product.matrix, self._all)
+        return hover_state(self.product.csr, self._all)
 
     def candidates(self, below: float | None) -> np.ndarray:
         return self._all if below is None else self._all[self.dist[self._all] < below]
 
     def closing_bounds(self, candidates: np.ndarray, best: float | None, alpha: float):
-        matrix = self.product.matrix
-        indptr, indices, data = matrix.indptr, matrix.indices, matrix.data
-        back_dist, back_pred = dijkstra(matrix.T.tocsr(), directed=True, indices=candidates,
-                                        return_predecessors=True, min_only=True)[:2]
+        g = self.product.csr
+        indptr, indices, data = g.indptr, g.indices, g.data
+        back_dist, back_pred = self._dijkstra(True, candidates)
         bounds = np.full(len(candidates), np.inf)
         via = np.full(len(candidates), -1)
         for k, a in enumerate(candidates):
@@ -151,13 +178,28 @@ class CsrBackend(ScalarBackend):
         preds = self.product.predecessors(a)
         if not preds:
             return None
-        d_a, p_a = dijkstra(self.product.matrix, directed=True, indices=a,
-                            return_predecessors=True, limit=budget)
+        d_a, p_a = self._dijkstra(False, a, budget)
         closing = [(d_a[p] + w, p) for p, w in preds if np.isfinite(d_a[p])]
         if not closing:
             return None
         cycle_cost, last = min(closing)
         return predecessor_path(p_a, a, last), float(cycle_cost)
+
+
+class HeapBackend(CsrBackend):
+    """The ``"csr"`` backend's searches by :func:`ltlplan.synth.heap.dijkstra` on the CSR
+    arrays: the same lassos (scipy's order, to the tie), and no scipy to load, which costs a
+    small product's whole search several times over."""
+
+    name = "heap"
+    _reverse: heap.Csr | None = None  # the reversed product, built when first searched
+
+    def _dijkstra(self, reverse: bool, sources, limit: float = np.inf
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        if reverse and self._reverse is None:
+            self._reverse = self.product.csr.transposed()
+        graph = self._reverse if reverse else self.product.csr
+        return heap.dijkstra(graph, sources, limit)
 
 
 def optimal_lasso(product: Product, alpha: float = 1.0) -> tuple[Lasso | None, SearchStats]:

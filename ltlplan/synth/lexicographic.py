@@ -16,14 +16,13 @@ exact in floating point.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from ltlplan.spec.automaton import Automaton
-from ltlplan.synth.lasso import Lasso, hover_state
+from ltlplan.synth.lasso import TOLERANCE, MarginLasso, hover_state
 from ltlplan.synth.search import SearchStats, predecessor_path, scaled, search_lasso
 from ltlplan.transys.grid import GridTS
 from ltlplan.transys.product import Product, build_product
@@ -32,24 +31,6 @@ __all__ = ["TOLERANCE", "LexicographicBackend", "LexicographicCosts", "MarginLas
            "lexicographic_lasso", "margin_weights"]
 
 Pair = tuple[float, float]  # (margin length, cost)
-
-#: Margin lengths (metres) closer than this are equal: sums of the same moves taken in
-#: another order differ by rounding only.
-TOLERANCE = 1e-7
-
-
-@dataclass(frozen=True)
-class MarginLasso(Lasso):
-    """A :class:`Lasso` with the margin length of its prefix and of its suffix (metres)."""
-
-    prefix_margin: float = 0.0
-    suffix_margin: float = 0.0
-
-    @property
-    def margin_length(self) -> float:
-        """``prefix_margin + alpha * suffix_margin``, the objective minimised first."""
-        return self.prefix_margin + self.alpha * self.suffix_margin
-
 
 def margin_weights(product: Product, margin: np.ndarray) -> sp.csr_matrix:
     """Return the product's matrix with each move weighted by its margin length: its length

@@ -14,6 +14,8 @@ by name, as cvxpy names its solvers (:data:`BACKENDS`; a backend's module is imp
 when asked for, so that no caller pays for numba unless it uses it):
 
 - ``"csr"``: scipy's Dijkstra on the CSR product (:mod:`ltlplan.synth.lasso`);
+- ``"heap"``: the same searches by the standard library's heap (:mod:`ltlplan.synth.heap`),
+  for products too small to be worth loading scipy;
 - ``"lexicographic"``: least margin length, then least cost, on the CSR product
   (:mod:`ltlplan.synth.lexicographic`);
 - ``"implicit"``: compiled kernels over the product generated on the fly from the grid
@@ -42,6 +44,7 @@ __all__ = ["BACKENDS", "Backend", "Costs", "SearchStats", "backend_class", "find
 #: Backend name -> "module:class", imported when first asked for.
 BACKENDS = {
     "csr": "ltlplan.synth.lasso:CsrBackend",
+    "heap": "ltlplan.synth.lasso:HeapBackend",
     "lexicographic": "ltlplan.synth.lexicographic:LexicographicBackend",
     "implicit": "ltlplan.synth.implicit:ImplicitBackend",
 }
@@ -250,7 +253,7 @@ def find_lasso(name: str, grid: GridTS, automaton: Automaton, alpha: float = 1.0
     >>> extra = {"lexicographic": {"margin": np.zeros(grid.num_cells, dtype=bool)}}
     >>> [find_lasso(name, grid, buchi("G F a & G F !a"), **extra.get(name, {}))[0].cost
     ...  for name in BACKENDS]
-    [5.0, 5.0, 5.0]
+    [5.0, 5.0, 5.0, 5.0]
     """
     backend = backend_class(name).open(grid, automaton, product=product, margin=margin)
     lasso, stats = search_lasso(backend, alpha)
