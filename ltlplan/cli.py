@@ -216,7 +216,8 @@ def _needs_output(ctx: click.Context, output, names: tuple[str, ...]) -> None:
 
 spec_options = [
     click.option("--spec", "spec_file", type=click.Path(dir_okay=False),
-                 help="A specs/*.ltl file with one formula (# comments)."),
+                 help="A specs/*.ltl file with one formula (# comments; UTF-8, or UTF-16 "
+                      "with a byte-order mark)."),
     click.option("--formula", help="The LTL formula, e.g. 'G !obs & F goal'."),
     click.option("--soft", nargs=2, type=(click.FloatRange(min=0, min_open=True), str),
                  multiple=True, metavar="WEIGHT FORMULA",

@@ -6,7 +6,6 @@ there and one more field on :class:`Workspace`. Every error names the file and t
 
 from __future__ import annotations
 
-import codecs
 import difflib
 import math
 import re
@@ -30,6 +29,7 @@ from ltlplan.geometry import (
     Region,
     line_length,
 )
+from ltlplan.textfile import read_text
 
 NAME_RE = re.compile(r"[a-z_][a-z0-9_]*\Z")
 
@@ -723,29 +723,6 @@ def workspace_from_dict(data: Any, path: str = "<workspace>") -> Workspace:
     return ws
 
 
-_BOMS = ((codecs.BOM_UTF32_LE, "utf-32"), (codecs.BOM_UTF32_BE, "utf-32"),
-         (codecs.BOM_UTF8, "utf-8-sig"), (codecs.BOM_UTF16_LE, "utf-16"),
-         (codecs.BOM_UTF16_BE, "utf-16"))
-
-
-def decode_text(raw: bytes, path: str) -> str:
-    """Return a text file's contents: UTF-8 with or without a BOM, or UTF-16/32 with a BOM
-    (PowerShell's ``>`` writes UTF-16); anything else is an InputError.
-
-    >>> decode_text("a: 1".encode("utf-16"), "w.yaml")
-    'a: 1'
-    """
-    encoding = next((enc for bom, enc in _BOMS if raw.startswith(bom)), "utf-8")
-    try:
-        text = raw.decode(encoding)
-    except UnicodeDecodeError:
-        text = None
-    if text is None or "\x00" in text:
-        raise InputError(f"{path}: not a text file (expected YAML in UTF-8, or UTF-16/32 with "
-                         "a byte-order mark)")
-    return text
-
-
 class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     """libyaml's safe loader where present (sites with hundreds of obstacles load 10x
     faster), refusing a key given twice in one mapping instead of keeping the last."""
@@ -776,11 +753,7 @@ _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
 def load_workspace(path: str | Path) -> Workspace:
     """Return the :class:`Workspace` in a YAML file; any problem is an :class:`InputError`."""
     path = str(path)
-    try:
-        raw = Path(path).read_bytes()
-    except OSError as err:
-        raise InputError(f"{path}: cannot read the workspace: {err.strerror}") from None
-    text = decode_text(raw, path)
+    text = read_text(path, "workspace")
     try:
         data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as err:

@@ -11,6 +11,7 @@ from pathlib import Path
 import yaml
 
 from ltlplan.exceptions import InputError
+from ltlplan.textfile import read_text
 
 __all__ = ["ClearanceTable", "load_table", "parse_voltages"]
 
@@ -74,10 +75,7 @@ def load_table(path: str | Path | None = None) -> ClearanceTable:
         text, name = source.read_text(encoding="utf-8"), "ltlplan/gis/clearances.yaml"
     else:
         name = str(path)
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as err:
-            raise InputError(f"{name}: cannot read the clearances file ({err})") from None
+        text = read_text(path, "clearances file")
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as err:

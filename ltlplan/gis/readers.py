@@ -21,6 +21,7 @@ import shapely
 from shapely.geometry import shape
 
 from ltlplan.exceptions import InputError
+from ltlplan.textfile import read_text, sniff_text
 
 __all__ = ["FORMATS", "Feature", "detect_format", "read_features"]
 
@@ -55,7 +56,7 @@ def detect_format(path: str | Path, head: bytes) -> str:
     'kml'
     """
     suffix = Path(path).suffix.lower()
-    text = head.decode("utf-8", "replace").lstrip("\ufeff \t\r\n")
+    text = sniff_text(head).lstrip(" \t\r\n")
     if text.startswith("{"):
         return "overpass" if re.search(r'"elements"\s*:', text) else "geojson"
     if text.startswith("<"):
@@ -143,8 +144,7 @@ def _read_osm_xml(path: str) -> list[Feature]:
 
 def _load_json(path: str):
     try:
-        with open(path, encoding="utf-8-sig") as fh:
-            return json.load(fh)
+        return json.loads(read_text(path, "JSON file"))
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise InputError(f"{path}: not valid JSON ({err})") from None
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ltlplan.exceptions import InputError
 from ltlplan.interfaces import spot as spot_tool
+from ltlplan.textfile import read_text
 from ltlplan.workspace import Workspace
 
 
@@ -42,10 +43,7 @@ def read_spec_file(path: str | Path) -> str:
 
     The formula may span several lines; they are joined with spaces.
     """
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as err:
-        raise InputError(f"{path}: cannot read the spec: {err.strerror}") from None
+    text = read_text(path, "spec")
     body = " ".join(line.split("#", 1)[0].strip() for line in text.splitlines()).strip()
     if not body:
         raise InputError(f"{path}: the spec file holds no formula (only comments or blanks)")
