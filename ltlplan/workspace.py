@@ -283,6 +283,48 @@ class Workspace:
         return (round((xmax - xmin) / self.resolution), round((ymax - ymin) / self.resolution))
 
 
+#: Names Spot reads as its constants, never as a proposition
+_SPOT_CONSTANTS = ("true", "false")
+
+
+def _can_name(text: str, ap: bool = True) -> bool:
+    """Whether ``text``, quoted, is a name an AP can have (with ``ap``) or a soft task's."""
+    return bool(NAME_RE.match(text)) and not (ap and text in (OBS, *_SPOT_CONSTANTS))
+
+
+@dataclass(frozen=True)
+class Unquoted:
+    """A ``name:`` that YAML read as a boolean, number, date or null (``name: off`` is
+    False), kept with the ``text`` written so that the advice can quote it."""
+
+    text: str
+    value: Any
+
+    def advice(self, ap: bool = True) -> str:
+        """Return what to write instead (``ap``: the name is a proposition's).
+
+        >>> Unquoted("off", False).advice()
+        "YAML reads off as the boolean false, not a name; quote it: name: 'off'"
+        >>> Unquoted("12", 12).advice()
+        "YAML reads 12 as a number, not a name; a name starts with a letter: name: 'n12'"
+        """
+        if self.value is None and not self.text:
+            return "no name given; write one, e.g. name: goal"
+        v = self.value
+        kind = (f"the boolean {str(v).lower()}" if isinstance(v, bool) else
+                "null" if v is None else "a number" if isinstance(v, (int, float))
+                else f"a {type(v).__name__}")
+        said = f"YAML reads {self.text} as {kind}, not a name"
+        lower = self.text.lower()
+        if _can_name(lower, ap):
+            return f"{said}; quote it: name: '{lower}'"
+        if NAME_RE.match(lower):  # Spot's true or false
+            return (f"YAML reads {self.text} as {kind}, and Spot reads '{lower}' as its "
+                    "constant, not a proposition; rename it")
+        fix = f": name: 'n{lower}'" if NAME_RE.match(f"n{lower}") else ""
+        return f"{said}; a name starts with a letter{fix}"
+
+
 class _Reader:
     """Reads one YAML document, raising InputError with ``file: key: problem. fix``."""
 
@@ -292,7 +334,8 @@ class _Reader:
         self.given: set[str] = set()
 
     def fail(self, where: str, message: str) -> InputError:
-        return InputError(f"{self.path}: {where}: {message}")
+        return InputError(f"{self.path}: {where}: {message}" if where
+                          else f"{self.path}: {message}")
 
     def mapping(self, value: Any, where: str, known: list[str], required=()) -> dict:
         if not isinstance(value, dict):
@@ -333,6 +376,8 @@ class _Reader:
         return value
 
     def name(self, value: Any, where: str) -> str:
+        if isinstance(value, Unquoted):
+            raise self.fail(where, value.advice())
         if not isinstance(value, str) or not NAME_RE.match(value):
             why = ""
             if isinstance(value, str) and value[:1].isupper():
@@ -341,7 +386,7 @@ class _Reader:
                     f"'{value[0]} {value[1:]}')"
                 )
             lower = str(value).lower()
-            fix = f"; use e.g. '{lower}'" if NAME_RE.match(lower) and lower != OBS else ""
+            fix = f"; use e.g. '{lower}'" if _can_name(lower) else ""
             raise self.fail(where, f"name {value!r} must match [a-z_][a-z0-9_]*{why}{fix}")
         if value in self.names:
             raise self.fail(where, f"'{value}' is already defined at {self.names[value]}; "
@@ -614,6 +659,8 @@ def _read_soft_spec(r: _Reader, value: dict, out: dict) -> None:
         item = r.mapping(item, where, ["name", "formula", "weight"],
                          required=["name", "formula", "weight"])
         name = item["name"]
+        if isinstance(name, Unquoted):
+            raise r.fail(f"{where}.name", name.advice(ap=False))
         # a task's name is not an AP (it may repeat one, span1 for span1's corridor)
         if not isinstance(name, str) or not NAME_RE.match(name) or name in seen:
             raise r.fail(f"{where}.name", f"name {name!r} must match [a-z_][a-z0-9_]* and "
@@ -637,6 +684,8 @@ def _read_version(r: _Reader, value, out: dict) -> None:
 
 
 def _read_name(r: _Reader, value, out: dict) -> None:
+    if isinstance(value, Unquoted):  # the site's title: what was written, ``name: 2024``
+        value = None if value.value is None else value.text
     out["name"] = None if value is None else str(value)
 
 
@@ -744,7 +793,12 @@ def _unique_mapping(loader, node, deep=False):
                 None, None, f"duplicate key {key!r} (lines {seen[key]} and {line})",
                 key_node.start_mark)
         seen[key] = line
-    return loader.construct_mapping(node, deep=deep)
+    mapping = loader.construct_mapping(node, deep=deep)
+    for key_node, value_node in node.value:
+        if (key_node.value == "name" and isinstance(value_node, yaml.ScalarNode)
+                and not isinstance(mapping["name"], str)):
+            mapping["name"] = Unquoted(value_node.value, mapping["name"])
+    return mapping
 
 
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
@@ -761,6 +815,9 @@ def load_workspace(path: str | Path) -> Workspace:
         where = f"line {mark.line + 1}" if mark else "YAML"
         problem = getattr(err, "problem", None) or str(err).splitlines()[0]
         raise InputError(f"{path}: {where}: invalid YAML: {problem}") from None
+    if data is None:
+        what = "the file is empty" if not text.strip() else "the file holds no YAML value"
+        raise InputError(f"{path}: {what}; a workspace needs at least bounds, grid and start")
     return workspace_from_dict(data, path)
 
 

@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 import yaml
-from test_hardening import FIG1, assert_refused, run_inprocess, snapshot
+from conftest import BASE_WS
+from test_hardening import FIG1, _write, assert_refused, run_inprocess, snapshot
 
 ROOT = Path(__file__).resolve().parents[1]
 GIS = ROOT / "tests" / "data" / "gis"
@@ -113,5 +114,80 @@ def test_latin1_input_refused_naming_the_file_and_the_encoding(tmp_path, kind):
     assert re.search(r"save the [A-Za-z ]+ as UTF-8", first), first
     assert "UnicodeDecodeError" not in first and "codec" not in first, first
     assert snapshot(tmp_path) == before
+
+
+# ================================================================ item 12: names YAML reads
+
+
+def _named(raw: str, spec_name: str) -> str:
+    """BASE_WS as YAML with region ``goal``'s name written as ``raw``, the spec needing it."""
+    data = {**BASE_WS, "spec": f"G !obs & F {spec_name}"}
+    data["regions"] = [{**BASE_WS["regions"][0], "name": "NAME_HERE"}, BASE_WS["regions"][1]]
+    return yaml.safe_dump(data, sort_keys=False).replace("NAME_HERE", raw)
+
+
+@pytest.mark.parametrize("raw", ["off", "on", "yes", "no", "Off", "null", "12"])
+def test_a_name_yaml_reads_otherwise_gets_advice_that_is_accepted(tmp_path, raw):
+    """``name: off`` is YAML's false: the message quotes the name written (was: "use e.g.
+    'false'", which Spot then refuses); written as advised, the site plans."""
+    _write(tmp_path, _named(raw, raw.lower()))
+    first = assert_refused(run_inprocess("check", "site.yaml", cwd=tmp_path),
+                           "site.yaml", "regions[0].name")
+    advised = re.search(r"name: ('[a-z_][a-z0-9_]*')", first)
+    assert advised, first
+    name = advised.group(1).strip("'")
+    if re.fullmatch(r"[a-z_][a-z0-9_]*", raw.lower()):
+        assert name == raw.lower(), first  # the name written, only quoted
+    _write(tmp_path, _named(advised.group(1), name))
+    run = run_inprocess("check", "site.yaml", "--json", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert json.loads(run.stdout)["classification"] == "feasible"
+
+
+@pytest.mark.parametrize("raw", ["true", "false", "True"])
+def test_a_name_spot_reads_as_a_constant_is_told_to_be_renamed(tmp_path, raw):
+    """Quoting would not help ``true``: Spot reads it as the constant, so say rename."""
+    _write(tmp_path, _named(raw, "goal"))
+    first = assert_refused(run_inprocess("check", "site.yaml", cwd=tmp_path),
+                           "site.yaml", "regions[0].name")
+    assert "rename" in first and "use e.g." not in first, first
+    assert not re.search(r"name: '", first), first
+    _write(tmp_path, _named(f"'{raw.lower()}'", "goal"))  # quoted, Spot still refuses it
+    assert "rename" in assert_refused(run_inprocess("check", "site.yaml", cwd=tmp_path),
+                                      "site.yaml", "regions[0].name")
+
+
+def test_a_soft_task_and_the_site_title_named_off(tmp_path):
+    """A soft task's name is no proposition: quoting ``off`` is the whole fix; the site's
+    title keeps the word written (was: 'False')."""
+    from ltlplan.workspace import load_workspace
+
+    data = {"name": "TITLE", **BASE_WS,
+            "spec": {"hard": "G !obs", "soft": [{"name": "TASK", "formula": "F goal",
+                                                  "weight": 1}]}}
+    text = yaml.safe_dump(data, sort_keys=False).replace("name: TITLE", "name: off")
+    _write(tmp_path, text.replace("name: TASK", "name: off"))
+    first = assert_refused(run_inprocess("check", "site.yaml", cwd=tmp_path),
+                           "site.yaml", "spec.soft[0].name")
+    assert "name: 'off'" in first, first
+    path = _write(tmp_path, text.replace("name: TASK", "name: 'off'"))
+    ws = load_workspace(path)
+    assert ws.name == "off" and ws.soft[0][0] == "off"
+
+
+# ================================================================ item 12: empty files
+
+
+@pytest.mark.parametrize("text,says", [
+    ("", "the file is empty"), ("\n\n", "the file is empty"),
+    ("# a site, one day\n", "the file holds no YAML value"),
+    ("---\n", "the file holds no YAML value"),
+    ("[1, 2]\n", "expected a mapping")])
+def test_an_empty_or_listless_file_says_so(tmp_path, text, says):
+    """Was: ``w.yaml: : expected a mapping``, an empty key path and no word of emptiness."""
+    _write(tmp_path, text)
+    first = assert_refused(run_inprocess("check", "site.yaml", cwd=tmp_path), "site.yaml")
+    assert first.startswith(f"error: site.yaml: {says}"), first
+    assert ": :" not in first, first
 
 
