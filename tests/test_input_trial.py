@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import BASE_WS
-from test_hardening import FIG1, _write, assert_refused, run_inprocess, snapshot
+from test_hardening import FIG1, _site, _write, assert_refused, run_inprocess, snapshot
 
 ROOT = Path(__file__).resolve().parents[1]
 GIS = ROOT / "tests" / "data" / "gis"
@@ -189,5 +189,45 @@ def test_an_empty_or_listless_file_says_so(tmp_path, text, says):
     first = assert_refused(run_inprocess("check", "site.yaml", cwd=tmp_path), "site.yaml")
     assert first.startswith(f"error: site.yaml: {says}"), first
     assert ": :" not in first, first
+
+
+# ================================================================ item 12: the memory guard
+
+
+def _states(formula: str) -> int:
+    from ltlplan.interfaces import spot as spot_tool
+    from ltlplan.spec.automaton import buchi
+
+    return buchi(spot_tool.parse_formula(formula)).num_states
+
+
+@pytest.mark.parametrize("formula,plan_it", [
+    ("G !obs & F goal", True), ("G !obs & G F goal & G F base", False)])
+def test_memory_guard_offers_a_resolution_that_plans_in_seconds(tmp_path, formula, plan_it):
+    """10^8 cells over a 4 GiB budget: the resolution offered divides the bounds and gives at
+    most QUICK_STATES product states, not the finest the memory allows (was 2.5 x 10^7
+    cells); checking at it succeeds."""
+    from ltlplan.planning.resources import QUICK_STATES
+
+    regions = [{"name": "goal", "disc": {"center": [8, 8], "radius": 0.5}},
+               {"name": "base", "rect": {"min": [0, 0], "max": [1, 1]}}]
+    _write(tmp_path, _site(grid={"resolution": 0.001, "connectivity": 8}, regions=regions))
+    run = run_inprocess("check", "site.yaml", "--formula", formula, "--max-memory", "4G",
+                        cwd=tmp_path)
+    first = assert_refused(run, "site.yaml", "grid.resolution", "1e+08")
+    m = re.search(r"grid\.resolution ([0-9.eE+-]+) fits and plans in seconds", first)
+    assert m, first
+    res, cells = float(m.group(1)), 1
+    for extent in (10.0, 10.0):
+        n = extent / res
+        assert abs(n - round(n)) < 1e-9, (res, "does not divide", extent)
+        cells *= round(n)
+    assert cells * _states(formula) <= QUICK_STATES, (res, cells)
+    assert cells * _states(formula) >= QUICK_STATES / 25, (res, cells)  # not needlessly coarse
+    if plan_it:
+        _write(tmp_path, _site(grid={"resolution": res, "connectivity": 8}, regions=regions))
+        run = run_inprocess("check", "site.yaml", "--formula", formula, "--json", cwd=tmp_path)
+        assert run.returncode == 0, run.stderr
+        assert json.loads(run.stdout)["classification"] == "feasible"
 
 

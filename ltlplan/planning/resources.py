@@ -123,20 +123,35 @@ def finest_fitting_resolution(ws: Workspace, num_q: int, budget: int,
     return None
 
 
+#: Product states (cells x automaton states) a plan answers in seconds (measured: 10^6
+#: cells x 2 states, 4 to 8 s for ``plan`` on a shared 2-core machine): the size the memory
+#: guard offers, since the finest grid memory allows can take many minutes.
+QUICK_STATES = 4_000_000
+
+
 def check_resources(ws: Workspace, num_q: int, max_memory: int | None = None,
                     relaxed: bool = False) -> None:
-    """Raise InputError, naming the grid and the resolution that would fit, when planning
-    ``ws`` with an automaton of ``num_q`` states needs more memory than there is (by the
-    search the planner uses there; ``relaxed``: the relaxed search's CSR product)."""
+    """Raise InputError, naming the grid and a resolution that fits and plans in seconds
+    (:data:`QUICK_STATES`), when planning ``ws`` with an automaton of ``num_q`` states needs
+    more memory than there is (by the search the planner uses there; ``relaxed``: the
+    relaxed search's CSR product)."""
     nx, ny = ws.shape
     cells = nx * ny
     need = estimate_bytes(cells, num_q, ws.connectivity, relaxed)
     budget = available_bytes() if max_memory is None else max_memory
     if need <= budget:
         return
+    quick_bytes = estimate_bytes(max(1, QUICK_STATES // num_q), num_q, ws.connectivity, relaxed)
     fit = finest_fitting_resolution(ws, num_q, budget, relaxed)
-    advice = (f"grid.resolution {fit:g} fits" if fit is not None
-              else "no resolution that divides the bounds fits")
+    quick = finest_fitting_resolution(ws, num_q, min(budget, quick_bytes), relaxed) or fit
+    if fit is None:
+        advice = "no resolution that divides the bounds fits"
+    else:
+        qx, qy = (round(e / quick) for e in (ws.bounds[2] - ws.bounds[0],
+                                             ws.bounds[3] - ws.bounds[1]))
+        finest = f"; the finest that fits is {fit:g}" if fit < quick else ""
+        advice = (f"grid.resolution {quick:g} fits and plans in seconds ({qx} x {qy} cells"
+                  f"{finest})")
     raise InputError(
         f"{ws.path}: grid.resolution: {nx} x {ny} = {cells:.3g} cells need about "
         f"{need / 2**30:.3g} GiB to plan with an automaton of {num_q} states, more than the "
