@@ -266,10 +266,29 @@ class Workspace:
     name_keys: dict[str, str] = field(default_factory=dict, compare=False, repr=False)
     #: the parameter keys the file set (``controller.k_attr``), for warnings about keys
     given: frozenset[str] = field(default_factory=frozenset, compare=False, repr=False)
+    #: ``grid.resolution`` as given (None: ``resolution``): refinement replaces
+    #: ``resolution`` only, and a message about its grid must not name that grid.resolution
+    grid_resolution: float | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.min_resolution is None:
             object.__setattr__(self, "min_resolution", self.resolution / 4)
+        if self.grid_resolution is None:
+            object.__setattr__(self, "grid_resolution", self.resolution)
+
+    @property
+    def resolution_name(self) -> str:
+        """Name the resolution planned at: ``grid.resolution 0.5``, or the refined one.
+
+        >>> from dataclasses import replace
+        >>> ws = Workspace((0, 0, 2, 2), 0.5, 8, (0.5, 0.5, 0.0))
+        >>> ws.resolution_name, replace(ws, resolution=0.125).resolution_name
+        ('grid.resolution 0.5', 'the refined resolution 0.125 (grid.resolution 0.5)')
+        """
+        if self.resolution == self.grid_resolution:
+            return f"grid.resolution {self.resolution:g}"
+        return (f"the refined resolution {self.resolution:g} "
+                f"(grid.resolution {self.grid_resolution:g})")
 
     @property
     def aps(self) -> list[str]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import codecs
 import json
+import math
 import re
 from pathlib import Path
 
@@ -229,5 +230,43 @@ def test_memory_guard_offers_a_resolution_that_plans_in_seconds(tmp_path, formul
         run = run_inprocess("check", "site.yaml", "--formula", formula, "--json", cwd=tmp_path)
         assert run.returncode == 0, run.stderr
         assert json.loads(run.stdout)["classification"] == "feasible"
+
+
+# ================================================================ item 12: a tiny region
+
+
+def _centres_in(cx: float, cy: float, r: float, res: float, extent: float = 4.0) -> int:
+    n = round(extent / res)
+    return sum(math.hypot((i + 0.5) * res - cx, (j + 0.5) * res - cy) <= r
+               for i in range(n) for j in range(n))
+
+
+@pytest.mark.parametrize("labels", ["conservative", "center"])
+def test_a_tiny_region_names_the_resolution_it_was_judged_at(tmp_path, labels):
+    """Refined from grid.resolution 0.5, the message names the refined resolution as such
+    (was: "at grid.resolution 0.125" for a file saying 0.5); unrefined (labels: center), the
+    file's grid.resolution. Both claims recomputed from the cell centres."""
+    cx = cy = 1.0
+    r = 0.05  # on a corner of every grid down to 0.125: no centre within r
+    site = {"bounds": {"x": [0, 4], "y": [0, 4]}, "grid": {"resolution": 0.5, "labels": labels},
+            "start": {"x": 3.25, "y": 3.25},
+            "regions": [{"name": "dot", "disc": {"center": [cx, cy], "radius": r}}]}
+    _write(tmp_path, site)
+    run = run_inprocess("check", "site.yaml", "--formula", "F dot", "--json", cwd=tmp_path)
+    assert run.returncode == 1, run.stderr
+    reason = json.loads(run.stdout)["reason"]
+    if labels == "center":
+        m = re.search(r"no cell centre lies in it at grid\.resolution ([0-9.]+);", reason)
+        assert m and float(m.group(1)) == 0.5, reason
+        judged = 0.5
+    else:
+        m = re.search(r"no cell centre lies in it at the refined resolution ([0-9.]+) "
+                      r"\(grid\.resolution ([0-9.]+)\);", reason)
+        assert m and float(m.group(2)) == 0.5, reason
+        judged = float(m.group(1))
+        assert judged < 0.5
+    assert _centres_in(cx, cy, r, judged) == 0
+    offered = re.search(r"grid\.resolution ([0-9.e-]+) would capture it", reason)
+    assert offered and _centres_in(cx, cy, r, float(offered.group(1))) > 0, reason
 
 

@@ -135,9 +135,9 @@ def _uncaptured_reason(ws: Workspace, name: str) -> str:
         centres = np.column_stack([xmin + (ii.ravel() + 0.5) * res,
                                    ymin + (jj.ravel() + 0.5) * res])
         if len(centres) and region.contains(centres).any():
-            return (f"{what} no cell centre lies in it at grid.resolution {ws.resolution:g}; "
+            return (f"{what} no cell centre lies in it at {ws.resolution_name}; "
                     f"grid.resolution {res:g} would capture it")
-    return f"{what} it is too small for any grid near grid.resolution {ws.resolution:g}"
+    return f"{what} it is too small for any grid near {ws.resolution_name}"
 
 
 def _blocking_obstacles(ws: Workspace, automaton: Automaton) -> list[str]:
