@@ -49,6 +49,25 @@ def _plan_formats():
     return FORMATS
 
 
+class _RegistryHelp(click.Option):
+    """An option whose help lists a library registry, written only when ``--help`` shows it
+    (the registry's module stays unloaded otherwise)."""
+
+    def __init__(self, *args, help_from, **kwargs) -> None:
+        self._help_from = help_from
+        super().__init__(*args, **kwargs)
+
+    def get_help_record(self, ctx):
+        self.help = self._help_from()
+        return super().get_help_record(ctx)
+
+
+def _plan_formats_help() -> str:
+    listed = "; ".join(f"{f.name} ({f.suffix}): {f.description}"
+                       for f in _plan_formats().values())
+    return f"Format of -o (default: the one its suffix names): {listed}."
+
+
 def _qp_backends():
     from ltlplan.control.qp import backend_names
 
@@ -372,8 +391,8 @@ def _refuse_unverified(result, output, allow: bool) -> None:
               help="Weight of the suffix cost: cost = prefix + alpha * suffix.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False),
               help="Write the waypoints or the mission to this file.")
-@click.option("--format", "fmt", type=_RegistryChoice(_plan_formats),
-              help="Format of -o (default: from the suffix, see the README's table).")
+@click.option("--format", "fmt", type=_RegistryChoice(_plan_formats), cls=_RegistryHelp,
+              help_from=_plan_formats_help)
 @click.option("--laps", type=click.IntRange(min=1), default=1, show_default=True,
               help="Mission files: times the recurrent suffix is flown (DO_JUMP).")
 @click.option("--end", type=click.Choice(["rtl", "land", "loiter"]), default="rtl",
@@ -513,7 +532,8 @@ def _simulate_exit(result, min_success: float) -> int:
               type=click.Path(file_okay=False), help="Folder for the CSV and plots.")
 @click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Noisy rollouts, flown in lockstep; rollout k is seeded SEED + k.")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Seed of the noise (rollout k: SEED + k); the same seed flies the same runs.")
 @noise_option
 @click.option("--qp", type=_RegistryChoice(_qp_backends), default="fast", show_default=True,
               help="QP backend, by name: fast (compiled, exact), cvxpy (Clarabel), osqp; "
@@ -621,7 +641,8 @@ def import_(files, output, origin, altitude, resolution, clearances, standoff, w
 @main.command(epilog="Example: ltlplan automaton --formula 'G !obs & F goal' --format hoa")
 @click.option("--formula", required=True, help="The LTL formula.")
 @click.option("--format", "fmt", type=click.Choice(["hoa", "dot", "text"]), default="text",
-              show_default=True)
+              show_default=True, help="HOA (Spot's format), Graphviz DOT, or a listing of "
+              "the states and edges.")
 @_with(_global_flags)
 @_guarded
 def automaton(formula, fmt):

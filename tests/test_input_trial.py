@@ -270,3 +270,34 @@ def test_a_tiny_region_names_the_resolution_it_was_judged_at(tmp_path, labels):
     assert offered and _centres_in(cx, cy, r, float(offered.group(1))) > 0, reason
 
 
+# ================================================================ item 12: help texts
+
+
+def test_every_option_of_every_command_says_what_it_does():
+    """``simulate --seed`` had only its default; ``automaton --format`` only its choices."""
+    import click
+
+    from ltlplan.cli import main
+
+    for name, command in main.commands.items():
+        ctx = click.Context(command, info_name=name)
+        for param in command.params:
+            if not isinstance(param, click.Option) or param.hidden:
+                continue
+            _, text = param.get_help_record(ctx)
+            said = re.sub(r"\s*\[[^\]]*\]$", "", text).strip()
+            assert said, (name, param.opts, text)
+
+
+def test_plan_help_lists_every_format_with_its_suffix(tmp_path):
+    """``plan --help`` names each format of the registry with the suffix that picks it (was:
+    "see the README's table")."""
+    from ltlplan.export.formats import FORMATS
+
+    run = run_inprocess("plan", "--help", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    text = " ".join(run.stdout.split())
+    entry = text[text.index("--format"):text.index("--laps")]
+    for f in FORMATS.values():
+        assert f"{f.name} ({f.suffix})" in entry, (f.name, entry)
+
