@@ -6,7 +6,6 @@ there and one more field on :class:`Workspace`. Every error names the file and t
 
 from __future__ import annotations
 
-import codecs
 import difflib
 import math
 import re
@@ -30,6 +29,7 @@ from ltlplan.geometry import (
     Region,
     line_length,
 )
+from ltlplan.textfile import read_text
 
 NAME_RE = re.compile(r"[a-z_][a-z0-9_]*\Z")
 
@@ -266,10 +266,29 @@ class Workspace:
     name_keys: dict[str, str] = field(default_factory=dict, compare=False, repr=False)
     #: the parameter keys the file set (``controller.k_attr``), for warnings about keys
     given: frozenset[str] = field(default_factory=frozenset, compare=False, repr=False)
+    #: ``grid.resolution`` as given (None: ``resolution``): refinement replaces
+    #: ``resolution`` only, and a message about its grid must not name that grid.resolution
+    grid_resolution: float | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.min_resolution is None:
             object.__setattr__(self, "min_resolution", self.resolution / 4)
+        if self.grid_resolution is None:
+            object.__setattr__(self, "grid_resolution", self.resolution)
+
+    @property
+    def resolution_name(self) -> str:
+        """Name the resolution planned at: ``grid.resolution 0.5``, or the refined one.
+
+        >>> from dataclasses import replace
+        >>> ws = Workspace((0, 0, 2, 2), 0.5, 8, (0.5, 0.5, 0.0))
+        >>> ws.resolution_name, replace(ws, resolution=0.125).resolution_name
+        ('grid.resolution 0.5', 'the refined resolution 0.125 (grid.resolution 0.5)')
+        """
+        if self.resolution == self.grid_resolution:
+            return f"grid.resolution {self.resolution:g}"
+        return (f"the refined resolution {self.resolution:g} "
+                f"(grid.resolution {self.grid_resolution:g})")
 
     @property
     def aps(self) -> list[str]:
@@ -283,6 +302,48 @@ class Workspace:
         return (round((xmax - xmin) / self.resolution), round((ymax - ymin) / self.resolution))
 
 
+#: Names Spot reads as its constants, never as a proposition
+_SPOT_CONSTANTS = ("true", "false")
+
+
+def _can_name(text: str, ap: bool = True) -> bool:
+    """Whether ``text``, quoted, is a name an AP can have (with ``ap``) or a soft task's."""
+    return bool(NAME_RE.match(text)) and not (ap and text in (OBS, *_SPOT_CONSTANTS))
+
+
+@dataclass(frozen=True)
+class Unquoted:
+    """A ``name:`` that YAML read as a boolean, number, date or null (``name: off`` is
+    False), kept with the ``text`` written so that the advice can quote it."""
+
+    text: str
+    value: Any
+
+    def advice(self, ap: bool = True) -> str:
+        """Return what to write instead (``ap``: the name is a proposition's).
+
+        >>> Unquoted("off", False).advice()
+        "YAML reads off as the boolean false, not a name; quote it: name: 'off'"
+        >>> Unquoted("12", 12).advice()
+        "YAML reads 12 as a number, not a name; a name starts with a letter: name: 'n12'"
+        """
+        if self.value is None and not self.text:
+            return "no name given; write one, e.g. name: goal"
+        v = self.value
+        kind = (f"the boolean {str(v).lower()}" if isinstance(v, bool) else
+                "null" if v is None else "a number" if isinstance(v, (int, float))
+                else f"a {type(v).__name__}")
+        said = f"YAML reads {self.text} as {kind}, not a name"
+        lower = self.text.lower()
+        if _can_name(lower, ap):
+            return f"{said}; quote it: name: '{lower}'"
+        if NAME_RE.match(lower):  # Spot's true or false
+            return (f"YAML reads {self.text} as {kind}, and Spot reads '{lower}' as its "
+                    "constant, not a proposition; rename it")
+        fix = f": name: 'n{lower}'" if NAME_RE.match(f"n{lower}") else ""
+        return f"{said}; a name starts with a letter{fix}"
+
+
 class _Reader:
     """Reads one YAML document, raising InputError with ``file: key: problem. fix``."""
 
@@ -292,7 +353,8 @@ class _Reader:
         self.given: set[str] = set()
 
     def fail(self, where: str, message: str) -> InputError:
-        return InputError(f"{self.path}: {where}: {message}")
+        return InputError(f"{self.path}: {where}: {message}" if where
+                          else f"{self.path}: {message}")
 
     def mapping(self, value: Any, where: str, known: list[str], required=()) -> dict:
         if not isinstance(value, dict):
@@ -333,6 +395,8 @@ class _Reader:
         return value
 
     def name(self, value: Any, where: str) -> str:
+        if isinstance(value, Unquoted):
+            raise self.fail(where, value.advice())
         if not isinstance(value, str) or not NAME_RE.match(value):
             why = ""
             if isinstance(value, str) and value[:1].isupper():
@@ -341,7 +405,7 @@ class _Reader:
                     f"'{value[0]} {value[1:]}')"
                 )
             lower = str(value).lower()
-            fix = f"; use e.g. '{lower}'" if NAME_RE.match(lower) and lower != OBS else ""
+            fix = f"; use e.g. '{lower}'" if _can_name(lower) else ""
             raise self.fail(where, f"name {value!r} must match [a-z_][a-z0-9_]*{why}{fix}")
         if value in self.names:
             raise self.fail(where, f"'{value}' is already defined at {self.names[value]}; "
@@ -614,6 +678,8 @@ def _read_soft_spec(r: _Reader, value: dict, out: dict) -> None:
         item = r.mapping(item, where, ["name", "formula", "weight"],
                          required=["name", "formula", "weight"])
         name = item["name"]
+        if isinstance(name, Unquoted):
+            raise r.fail(f"{where}.name", name.advice(ap=False))
         # a task's name is not an AP (it may repeat one, span1 for span1's corridor)
         if not isinstance(name, str) or not NAME_RE.match(name) or name in seen:
             raise r.fail(f"{where}.name", f"name {name!r} must match [a-z_][a-z0-9_]* and "
@@ -637,6 +703,8 @@ def _read_version(r: _Reader, value, out: dict) -> None:
 
 
 def _read_name(r: _Reader, value, out: dict) -> None:
+    if isinstance(value, Unquoted):  # the site's title: what was written, ``name: 2024``
+        value = None if value.value is None else value.text
     out["name"] = None if value is None else str(value)
 
 
@@ -723,29 +791,6 @@ def workspace_from_dict(data: Any, path: str = "<workspace>") -> Workspace:
     return ws
 
 
-_BOMS = ((codecs.BOM_UTF32_LE, "utf-32"), (codecs.BOM_UTF32_BE, "utf-32"),
-         (codecs.BOM_UTF8, "utf-8-sig"), (codecs.BOM_UTF16_LE, "utf-16"),
-         (codecs.BOM_UTF16_BE, "utf-16"))
-
-
-def decode_text(raw: bytes, path: str) -> str:
-    """Return a text file's contents: UTF-8 with or without a BOM, or UTF-16/32 with a BOM
-    (PowerShell's ``>`` writes UTF-16); anything else is an InputError.
-
-    >>> decode_text("a: 1".encode("utf-16"), "w.yaml")
-    'a: 1'
-    """
-    encoding = next((enc for bom, enc in _BOMS if raw.startswith(bom)), "utf-8")
-    try:
-        text = raw.decode(encoding)
-    except UnicodeDecodeError:
-        text = None
-    if text is None or "\x00" in text:
-        raise InputError(f"{path}: not a text file (expected YAML in UTF-8, or UTF-16/32 with "
-                         "a byte-order mark)")
-    return text
-
-
 class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     """libyaml's safe loader where present (sites with hundreds of obstacles load 10x
     faster), refusing a key given twice in one mapping instead of keeping the last."""
@@ -767,7 +812,12 @@ def _unique_mapping(loader, node, deep=False):
                 None, None, f"duplicate key {key!r} (lines {seen[key]} and {line})",
                 key_node.start_mark)
         seen[key] = line
-    return loader.construct_mapping(node, deep=deep)
+    mapping = loader.construct_mapping(node, deep=deep)
+    for key_node, value_node in node.value:
+        if (key_node.value == "name" and isinstance(value_node, yaml.ScalarNode)
+                and not isinstance(mapping["name"], str)):
+            mapping["name"] = Unquoted(value_node.value, mapping["name"])
+    return mapping
 
 
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
@@ -776,11 +826,7 @@ _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
 def load_workspace(path: str | Path) -> Workspace:
     """Return the :class:`Workspace` in a YAML file; any problem is an :class:`InputError`."""
     path = str(path)
-    try:
-        raw = Path(path).read_bytes()
-    except OSError as err:
-        raise InputError(f"{path}: cannot read the workspace: {err.strerror}") from None
-    text = decode_text(raw, path)
+    text = read_text(path, "workspace")
     try:
         data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as err:
@@ -788,6 +834,9 @@ def load_workspace(path: str | Path) -> Workspace:
         where = f"line {mark.line + 1}" if mark else "YAML"
         problem = getattr(err, "problem", None) or str(err).splitlines()[0]
         raise InputError(f"{path}: {where}: invalid YAML: {problem}") from None
+    if data is None:
+        what = "the file is empty" if not text.strip() else "the file holds no YAML value"
+        raise InputError(f"{path}: {what}; a workspace needs at least bounds, grid and start")
     return workspace_from_dict(data, path)
 
 
