@@ -440,7 +440,7 @@ def _kernels_cached() -> bool:
 
     package = Path(__file__).parent
     tag = f"py{sys.version_info.major}{sys.version_info.minor}"
-    for module in ("control/kernels.py", "sim/rollout.py"):
+    for module in ("control/law.py", "control/qp_fast.py", "sim/rollout.py"):
         source = package / module
         digest = hashlib.sha256(source.read_bytes()).digest()
         stamps = set()

@@ -485,12 +485,12 @@ def test_hot_kernels_count_no_references():
     numba release stops emitting them, the first assertion fails and the option can go."""
     from numba import njit
 
-    from ltlplan.control import kernels
+    from ltlplan.control import qp_fast
 
-    sig = kernels._QP_ITEM_SIG
+    sig = qp_fast._QP_ITEM_SIG
     opts = {k: v for k, v in gc.JIT_OPTIONS.items() if k != "cache"}
-    counted = njit(sig, **opts)(kernels.qp_item.py_func)
-    hot = njit(sig, **opts, _nrt=False)(kernels.qp_item.py_func)
+    counted = njit(sig, **opts)(qp_fast.qp_item.py_func)
+    hot = njit(sig, **opts, _nrt=False)(qp_fast.qp_item.py_func)
 
     def refcounts(dispatcher):
         ir = next(iter(dispatcher.inspect_llvm().values()))
@@ -513,7 +513,7 @@ def zigzag(rng, n=12):
 
 def test_path_locate_is_the_nearest_point_of_its_window():
     """Against a brute force over a dense sampling of the window [s0, s0 + reach]."""
-    from ltlplan.control import kernels as kn
+    from ltlplan.control import law as kn
     from ltlplan.control.controller import path_arrays
 
     rng = np.random.default_rng(8)
@@ -540,7 +540,7 @@ def test_path_locate_is_the_nearest_point_of_its_window():
 
 
 def test_follower_never_reverses_and_changes_speed_by_at_most_a_max_dt():
-    from ltlplan.control import kernels as kn
+    from ltlplan.control import law as kn
     from ltlplan.control.controller import path_arrays
 
     rng = np.random.default_rng(9)

@@ -5,7 +5,7 @@ unicycles at once.
 Everything is posed on the look-ahead point q = p + l [cos theta, sin theta], whose velocity
 mu = J(theta) [v, omega] is fully actuated for l > 0 (a barrier on p alone never sees omega).
 
-The law itself is compiled (:func:`ltlplan.control.kernels.law`, one item at a time) and
+The law itself is compiled (:func:`ltlplan.control.law.law`, one item at a time) and
 shared by every QP backend (:mod:`ltlplan.control.qp`): a backend compiled into the loop
 answers the law's QPs in place; for any other, the law stops at each QP, hands its rows out
 as a request, and :func:`answer_qp_requests` solves them with that backend before the law is
@@ -20,7 +20,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ltlplan.control import kernels as kn
+from ltlplan.control.law import filter_batch, law_batch
 from ltlplan.control.modes import (
     FALLBACK,
     HOLD,
@@ -208,7 +208,7 @@ class ControlLaw:
         target = np.ascontiguousarray(np.broadcast_to(target, (count, 2)), dtype=float)
         perturb = (np.zeros((count, 2)) if perturb is None
                    else np.ascontiguousarray(np.broadcast_to(perturb, (count, 2)), dtype=float))
-        return self._answered(kn.law_batch, count, states, target, perturb)
+        return self._answered(law_batch, count, states, target, perturb)
 
     def filtered(self, states: np.ndarray, v: np.ndarray, omega: np.ndarray) -> Inputs:
         """Return the inputs the safety filter makes of the nominal inputs (v, omega) (B,)
@@ -218,7 +218,7 @@ class ControlLaw:
         nominal = np.ascontiguousarray(np.stack([np.broadcast_to(v, count),
                                                  np.broadcast_to(omega, count)], 1),
                                        dtype=float)
-        return self._answered(kn.filter_batch, count, states, nominal)
+        return self._answered(filter_batch, count, states, nominal)
 
     def _answered(self, kernel, count: int, *arrays) -> Inputs:
         """Return the :class:`Inputs` of a batch ``kernel`` over ``arrays``, its QP requests

@@ -12,10 +12,10 @@ a batch and are solved together.
 The backends sit behind :func:`solve_qp_batch`, registered by name in one table
 (:data:`_REGISTRY`; :func:`backend_names`, :func:`backend_help`), each either compiled into
 the closed loop (it answers the law's QPs in place) or answering the loop's QP requests
-from outside (see :mod:`ltlplan.control.kernels`):
+from outside (see :mod:`ltlplan.control.law`):
 
 ``"fast"``
-    Exact active-set enumeration, compiled (numba, :mod:`ltlplan.control.kernels`),
+    Exact active-set enumeration, compiled (numba, :mod:`ltlplan.control.qp_fast`),
     item by item; the closed loop calls the same code per rollout.
 ``"cvxpy"``
     The reference: one parametrised cvxpy problem per shape, solved by Clarabel
@@ -42,15 +42,6 @@ from ltlplan.control import qp_cvxpy, qp_osqp
 
 __all__ = ["QPBackend", "QPBatchResult", "backend_help", "backend_names",
            "get_backend", "max_min_rate_batch", "register_backend", "solve_qp_batch"]
-
-# The fast backend's constants live with its compiled code, ltlplan.control.kernels:
-# row subsets spanning less than DEGENERATE = 1e-10 (rows are unit vectors: |sin| of the
-# angle of two, |det| of three) count as linearly dependent -- skipping truly dependent
-# subsets loses nothing, since an independent one spans the same face, and nearly dependent
-# ones have faces ~1e10 away, computed from rounding noise; ROUNDING = 64 eps is the relative
-# size of the rounding error in a residual; the max-min LP's candidates may leave the box by
-# BOX_SLACK = 1e-9 (relative) by rounding only, and its least-norm tie-break may go TIE = 1e-13
-# (relative to the size of the rate terms) below the best smallest rate.
 
 @dataclass(frozen=True)
 class QPBatchResult:
@@ -172,18 +163,8 @@ def solve_qp_batch(
 
     Notes
     -----
-    The fast backend is exact: the optimum is the weighted projection of x0
-    onto the affine hull of some linearly independent set of at most n rows,
-    so it tries every such set (``C(m, 0) + ... + C(m, n)`` of them, e.g. 299
-    for m = 12, n = 3), keeps the projections with non-negative multipliers
-    that satisfy all rows, and returns the closest -- preferring candidates
-    feasible to rounding error over those feasible only within ``tol``, which
-    could otherwise undercut the optimum from a nearby face.  Sets whose rows
-    are parallel to within a sine of 1e-10 are skipped (their face would lie
-    ~1e10 away, lost in rounding), so a QP whose optimum is such a far vertex
-    would be answered wrongly or reported infeasible.  Faces whose distance
-    bound (that of any face they lie in) cannot beat the best candidate of the
-    previous levels are skipped.  Memory is O(m^2) whatever the batch size.
+    The fast backend is exact, with a limit on nearly parallel rows; see
+    :mod:`ltlplan.control.qp_fast`.
 
     Examples
     --------
@@ -243,16 +224,11 @@ def _validate(
 def _solve_fast(
     x0: np.ndarray, A: np.ndarray, b: np.ndarray, w: np.ndarray, tol: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    B, n = x0.shape
-    if n > 3:
-        raise ValueError(f"the fast backend handles n <= 3, got n = {n}; use backend='cvxpy'")
-    from ltlplan.control import kernels  # deferred: importing numba costs ~0.4 s
+    """:func:`ltlplan.control.qp_fast.solve`, imported on first use (importing numba costs
+    ~0.4 s)."""
+    from ltlplan.control import qp_fast
 
-    x = np.empty((B, n))
-    feasible = np.empty(B, dtype=np.bool_)
-    kernels.qp_batch(np.ascontiguousarray(x0), np.ascontiguousarray(A), np.ascontiguousarray(b),
-                     np.ascontiguousarray(w), tol, x, feasible)
-    return x, feasible
+    return qp_fast.solve(x0, A, b, w, tol)
 
 
 for _backend in (
@@ -327,10 +303,6 @@ def max_min_rate_batch(
     if np.any(lo > hi):
         raise ValueError("lo must not exceed hi")
 
-    from ltlplan.control import kernels  # deferred: importing numba costs ~0.4 s
+    from ltlplan.control import qp_fast  # deferred: importing numba costs ~0.4 s
 
-    out = np.empty((B, 2))
-    kernels.max_min_batch(np.ascontiguousarray(A_rate), np.ascontiguousarray(c_rate),
-                          np.ascontiguousarray(lo), np.ascontiguousarray(hi), out)
-    return out
-
+    return qp_fast.max_min(A_rate, c_rate, lo, hi)

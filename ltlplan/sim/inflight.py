@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import shapely
 
-from ltlplan.control.kernels import path_point
+from ltlplan.control.law import path_point
 from ltlplan.control.modes import HOLD, NOMINAL, RELAXED
 from ltlplan.geometry import OBS, labels_at
 from ltlplan.planning import FEASIBLE, INFEASIBLE, POSSIBLY_FEASIBLE

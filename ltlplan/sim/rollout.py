@@ -18,7 +18,7 @@ import numba
 import numpy as np
 from numba import njit
 
-from ltlplan.control.kernels import follow, law, path_locate, path_point, safety_filter
+from ltlplan.control.law import follow, law, path_locate, path_point, safety_filter
 from ltlplan.control.modes import M_FALLBACK, M_HOLD
 from ltlplan.control.records import OK, PENDING, REQ_NONE, law_scratch
 from ltlplan.geometry.compiled import HOT_OPTIONS, JIT_OPTIONS, barriers_at, nearest_on_segments

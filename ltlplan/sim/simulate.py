@@ -151,7 +151,7 @@ def adopt(loop: Loop, k: int, path) -> None:
     """Start rollout ``k`` on ``path`` from where it is: the recorded arc length goes on
     from its projection on the old path plus the step from there to the body (the new path
     starts at the body), and progress is judged from now on."""
-    from ltlplan.control.kernels import path_point
+    from ltlplan.control.law import path_point
 
     st, old = loop.state, loop.path
     px, py = path_point(old.xy, old.s, int(st.seg[k]), float(st.sp[k]))
