@@ -20,8 +20,9 @@ from ltlplan.geometry.shapes import KIND_DISC, KIND_POLYGON, KIND_PYTHON, KIND_R
 
 __all__ = [
     "HOT_OPTIONS", "JIT_OPTIONS", "KIND_DISC", "KIND_POLYGON", "KIND_PYTHON", "KIND_RECT", "REGION_BAND",
-    "ObstacleArrays", "RegionArrays", "barriers_at", "barriers_batch", "nearest_on_segments",
-    "obstacle_arrays", "region_arrays", "region_contains", "regions_batch", "segment_nearest",
+    "ObstacleArrays", "RegionArrays", "barriers_at", "barriers_batch", "core_normal",
+    "nearest_on_segments", "obstacle_arrays", "region_arrays", "region_contains", "regions_batch",
+    "segment_nearest",
 ]
 
 #: Options of every compiled function of the project. error_model="numpy": divisions by zero
@@ -131,19 +132,24 @@ def nearest_on_segments(px, py, seg, lo, hi):
 
 
 @njit(**HOT_OPTIONS)
+def core_normal(px, py, obst, j):
+    """Return (distance, nx, ny): the distance from p to the core of obstacle j of ``obst``
+    and the unit gradient of that distance (pointing away; (1, 0) on the core; at a
+    polyline's joint that of the first nearest segment)."""
+    d, cx, cy = nearest_on_segments(px, py, obst.seg, obst.ptr[j], obst.ptr[j + 1])
+    if d > 0.0:
+        return d, (px - cx) / d, (py - cy) / d
+    return d, 1.0, 0.0
+
+
+@njit(**HOT_OPTIONS)
 def barriers_at(qx, qy, obst, look, dist, nx, ny, hs, hh):
     """Write, per obstacle of ``obst`` (:class:`ObstacleArrays`), the distance from q to its
-    core, the unit gradient (pointing away; (1, 0) on the core; at a polyline's joint that of
-    the first nearest segment) and the barriers h = distance - (radius + look) for the safety
-    and the hard radius."""
-    seg, ptr = obst.seg, obst.ptr
-    for j in range(ptr.shape[0] - 1):
-        d, cx, cy = nearest_on_segments(qx, qy, seg, ptr[j], ptr[j + 1])
+    core, the unit gradient (:func:`core_normal`) and the barriers h = distance - (radius +
+    look) for the safety and the hard radius."""
+    for j in range(obst.ptr.shape[0] - 1):
+        d, nx[j], ny[j] = core_normal(qx, qy, obst, j)
         dist[j] = d
-        if d > 0.0:
-            nx[j], ny[j] = (qx - cx) / d, (qy - cy) / d
-        else:
-            nx[j], ny[j] = 1.0, 0.0
         hs[j] = d - (obst.safety[j] + look)
         hh[j] = d - (obst.hard[j] + look)
 
