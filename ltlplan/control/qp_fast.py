@@ -84,8 +84,11 @@ def max_min(A: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.
 
 # ============================================================== the exact small-QP solver
 
+# The solver's and the LP's named pieces are inlined (numba IR) into the function that calls
+# them: as calls, passing arrays and returning tuples cost a fifth more instructions per QP.
 
-@njit(**_HOT)
+
+@njit(inline="always", **_HOT)
 def _onto_row(n, i0, y0, y1, y2, A, b):
     """The projection of y onto the hyperplane of unit row i0; see :func:`_project`."""
     Y0, Y1, Y2 = y0, y1, y2
@@ -107,7 +110,7 @@ def _onto_row(n, i0, y0, y1, y2, A, b):
     return Y0, Y1, Y2, l0, 0.0, 0.0, volume, math.isfinite(r0), abs(r0)
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _onto_two_rows_2d(i0, i1, y0, y1, A, b):
     """The meeting point of the lines of unit rows i0, i1 in the plane; see :func:`_project`."""
     a1x, a1y, a2x, a2y = A[i0, 0], A[i0, 1], A[i1, 0], A[i1, 1]
@@ -125,7 +128,7 @@ def _onto_two_rows_2d(i0, i1, y0, y1, A, b):
             max(abs(r0), abs(r1)))
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _onto_two_rows_3d(i0, i1, y0, y1, y2, A, b):
     """The projection of y onto the line where the planes of unit rows i0, i1 meet in 3-D;
     see :func:`_project`."""
@@ -155,7 +158,7 @@ def _onto_two_rows_3d(i0, i1, y0, y1, y2, A, b):
             max(abs(r0), abs(r1)))
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _onto_three_rows(i0, i1, i2, y0, y1, y2, A, b):
     """The meeting point of the planes of unit rows i0, i1, i2 in 3-D; see :func:`_project`."""
     p0, p1, p2 = A[i0, 0], A[i0, 1], A[i0, 2]
@@ -180,7 +183,7 @@ def _onto_three_rows(i0, i1, i2, y0, y1, y2, A, b):
     return Y0, Y1, Y2, l0, l1, l2, volume, rfin, max(abs(r0), abs(r1), abs(r2))
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _project(n, k, i0, i1, i2, y0, y1, y2, A, b):
     """Project y onto the face {A_i . y = b_i, i in (i0, i1, i2)[:k]} of unit rows.
 
@@ -199,7 +202,7 @@ def _project(n, k, i0, i1, i2, y0, y1, y2, A, b):
     return y0, y1, y2, 0.0, 0.0, 0.0, 1.0, True, 0.0
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _feasibility(n, m, Y0, Y1, Y2, size, volume, rmax, A, b, bsc, tol):
     """Return 0 if the point Y violates a unit row beyond ``tol``, 1 if it satisfies every
     row within tol only, 2 if to rounding (``size`` = 1 + max |Y_j|)."""
@@ -262,7 +265,7 @@ def _candidate(n, m, k, i0, i1, i2, y0, y1, y2, A, b, bsc, tol, bound):
     return obj, status, Y0, Y1, Y2
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _unit_rows(n, m, A, b, s0, s1, s2, An, bn, bsc):
     """Write the rows of A x <= b in y = sqrt(w) x, scaled to unit length, into ``An``,
     ``bn``, and the scale of each right-hand side into ``bsc``."""
@@ -286,7 +289,7 @@ def _unit_rows(n, m, A, b, s0, s1, s2, An, bn, bsc):
         bsc[i] = abs(bn[i]) if math.isfinite(bn[i]) else 0.0
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _try_face(n, m, k, i0, i1, i2, y, An, bn, bsc, tol, bound, found):
     """Try the face of rows (i0, i1, i2)[:k] (:func:`_candidate`, y = (y0, y1, y2)).
 
@@ -304,7 +307,7 @@ def _try_face(n, m, k, i0, i1, i2, y, An, bn, bsc, tol, bound, found):
     return obj, (best, b0, b1, b2, loose, c0, c1, c2)
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _faces_of_one(n, m, y, An, bn, bsc, tol, obj0, obj1, found):
     """Level 1 of :func:`qp_item`: each row's face; writes their distances into ``obj1``."""
     start = found[0]
@@ -316,7 +319,7 @@ def _faces_of_one(n, m, y, An, bn, bsc, tol, obj0, obj1, found):
     return found
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _faces_of_two(n, m, y, An, bn, bsc, tol, obj1, obj2, found):
     """Level 2 of :func:`qp_item`: each pair's face, unless a row's own face bounds it out;
     writes their distances (or bounds) into ``obj2``."""
@@ -332,7 +335,7 @@ def _faces_of_two(n, m, y, An, bn, bsc, tol, obj1, obj2, found):
     return found
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _faces_of_three(n, m, y, An, bn, bsc, tol, obj2, found):
     """Level 3 of :func:`qp_item`: each triple's vertex, unless a pair's face bounds it out."""
     start = found[0]
@@ -418,7 +421,7 @@ def qp_batch(x0, A, b, w, tol, x, feasible):
 # ================================================================ the max-min-rate LP
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _into_box(u0, u1, lo0, lo1, hi0, hi1, sl0, sl1):
     """Return (inside, u0, u1): whether u is in the box widened by the slack (sl0, sl1), and
     u clipped into the box (the corner lo when outside)."""
@@ -452,7 +455,7 @@ def _mm_norm(u0, u1, lo0, lo1, hi0, hi1, sl0, sl1, A, c, p, level):
     return u0 * u0 + u1 * u1, u0, u1
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _on_edge(g, a0, a1, e, lo0, lo1, hi0, hi1):
     """Return the point where the line a . u = e meets the line of box edge g (0: u0 = lo0,
     1: u0 = hi0, 2: u1 = lo1, 3: u1 = hi1)."""
@@ -463,7 +466,7 @@ def _on_edge(g, a0, a1, e, lo0, lo1, hi0, hi1):
     return (e - a1 * v1) / a0, v1
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _mm_top(p, A, c, lo0, lo1, hi0, hi1, sl0, sl1):
     """Phase 1 of :func:`max_min_item`: (the largest smallest rate, a u reaching it) over
     the LP's vertices (box corners, two rate planes meeting on a box edge, three meeting
@@ -496,7 +499,7 @@ def _mm_top(p, A, c, lo0, lo1, hi0, hi1, sl0, sl1):
     return top, pu0, pu1
 
 
-@njit(**_HOT)
+@njit(inline="always", **_HOT)
 def _mm_least_norm(p, A, c, lo0, lo1, hi0, hi1, sl0, sl1, top, pu0, pu1):
     """Phase 2 of :func:`max_min_item`: the least-norm point of the optimal set {u in box :
     a_i.u + c_i >= top} (``pu`` one of its points), among 0, the feet of 0 on its edge lines

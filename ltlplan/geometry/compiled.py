@@ -131,12 +131,13 @@ def nearest_on_segments(px, py, seg, lo, hi):
     return best, cx0, cy0
 
 
-@njit(**HOT_OPTIONS)
-def core_normal(px, py, obst, j):
-    """Return (distance, nx, ny): the distance from p to the core of obstacle j of ``obst``
-    and the unit gradient of that distance (pointing away; (1, 0) on the core; at a
-    polyline's joint that of the first nearest segment)."""
-    d, cx, cy = nearest_on_segments(px, py, obst.seg, obst.ptr[j], obst.ptr[j + 1])
+@njit(inline="always", **HOT_OPTIONS)
+def core_normal(px, py, seg, lo, hi):
+    """Return (distance, nx, ny): the distance from p to the core made of the segments
+    ``seg[lo:hi]`` and the unit gradient of that distance (pointing away; (1, 0) on the
+    core; at a polyline's joint that of the first nearest segment)."""
+    # inlined (numba IR): it runs per obstacle and step of the closed loop
+    d, cx, cy = nearest_on_segments(px, py, seg, lo, hi)
     if d > 0.0:
         return d, (px - cx) / d, (py - cy) / d
     return d, 1.0, 0.0
@@ -147,8 +148,9 @@ def barriers_at(qx, qy, obst, look, dist, nx, ny, hs, hh):
     """Write, per obstacle of ``obst`` (:class:`ObstacleArrays`), the distance from q to its
     core, the unit gradient (:func:`core_normal`) and the barriers h = distance - (radius +
     look) for the safety and the hard radius."""
-    for j in range(obst.ptr.shape[0] - 1):
-        d, nx[j], ny[j] = core_normal(qx, qy, obst, j)
+    seg, ptr = obst.seg, obst.ptr
+    for j in range(ptr.shape[0] - 1):
+        d, nx[j], ny[j] = core_normal(qx, qy, seg, ptr[j], ptr[j + 1])
         dist[j] = d
         hs[j] = d - (obst.safety[j] + look)
         hh[j] = d - (obst.hard[j] + look)

@@ -63,12 +63,13 @@ def moved_barriers(t, qx, qy, vel, obst, look, alpha, dist, nx, ny, hs, hh):
     hold the time-varying barrier's dh/dt = -n . v (n . mu >= -alpha h + rho - dh/dt), and
     the blend and the fallback see the barrier an approaching obstacle makes. ``dist``
     stays the distance (sensing reads it)."""
+    seg, ptr = obst.seg, obst.ptr
     for j in range(vel.shape[0]):
         vx, vy = vel[j, 0], vel[j, 1]
         if vx == 0.0 and vy == 0.0:
             continue
         # the core moved by v t is q moved back by v t from the core at t = 0
-        d, nx[j], ny[j] = core_normal(qx - vx * t, qy - vy * t, obst, j)
+        d, nx[j], ny[j] = core_normal(qx - vx * t, qy - vy * t, seg, ptr[j], ptr[j + 1])
         dist[j] = d
         shift = (nx[j] * vx + ny[j] * vy) / alpha
         hs[j] = d - (obst.safety[j] + look) - shift
