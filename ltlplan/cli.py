@@ -459,7 +459,8 @@ def _kernels_cached() -> bool:
     from ltlplan.geometry.jitcache import is_cached
 
     package = Path(__file__).parent
-    return all(is_cached(package / module) for module in ("control/kernels.py", "sim/rollout.py"))
+    return all(is_cached(package / module)
+               for module in ("control/law.py", "control/qp_fast.py", "sim/rollout.py"))
 
 
 @contextmanager
