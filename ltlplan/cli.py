@@ -431,7 +431,9 @@ def plan(ctx, workspace, spec_file, formula, soft, alpha, output, fmt, laps, end
     _write_plan_outputs(result, output, out_format, laps, end, dot_file, plot_file,
                         allow_margin, ending)
     if as_json:
-        _print_json({**result.to_dict(), "ending": None if ending is None else ending.to_dict()})
+        said = () if ending is None else ending.warnings  # what the ending chose, and why
+        _print_json({**result.to_dict(), "warnings": [*result.warnings, *said],
+                     "ending": None if ending is None else ending.to_dict()})
     else:
         _summary(f"ltlplan plan {workspace}", [
             ("classification", result.classification),

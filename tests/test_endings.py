@@ -26,6 +26,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from ltlplan import robustness
+from ltlplan.exceptions import InputError
 from ltlplan.geometry import segment_samples
 from ltlplan.interfaces import spot as spot_tool
 from ltlplan.planning import ending, plan
@@ -240,7 +241,7 @@ def test_a_recurrence_never_replaces_the_ending(end):
                                          result.aps)
 
 
-def test_an_ending_that_breaks_an_invariant_becomes_a_loiter_that_keeps_it():
+def test_an_rtl_that_breaks_an_invariant_becomes_a_landing_that_keeps_it():
     ws = workspace_from_dict(DETOUR)
     result = plan(ws, formula="G !obs & F G goal")
     assert result.lasso is not None
@@ -252,11 +253,12 @@ def test_an_ending_that_breaks_an_invariant_becomes_a_loiter_that_keeps_it():
     assert not spot_tool.lasso_word_accepted(invariant, [*word, ()], [base], result.aps)
     assert spot_tool.lasso_word_accepted(invariant, word, [word[-1]], result.aps)
     ending = plan_ending(result, "rtl", (2.0, 5.0))
-    assert ending.kind == "loiter" and ending.waypoints == ()
+    # landing at the goal keeps it: never an unlimited loiter
+    assert ending.kind == "land" and ending.waypoints == ()
     (warning,) = ending.warnings
     assert warning.startswith("end: rtl cannot be made safe") and "G(goal -> G!base)" in warning
+    assert "wrote land at the last waypoint" in warning and "loiter" not in warning
     assert ending.note.startswith("rtl replaced")
-    # landing at the goal keeps it
     assert plan_ending(result, "land", (2.0, 5.0)).kind == "land"
 
 
@@ -268,14 +270,18 @@ def test_a_way_home_that_cannot_keep_its_clearance_names_the_obstacle():
     ws = workspace_from_dict(data)
     result = plan(ws, formula="G !obs & F G goal")
     assert result.lasso is not None
-    ending = plan_ending(result, "rtl", (15.0, 7.5))  # a home inside the fenced ring
-    assert ending.kind == "loiter"
+    # a home inside the fenced ring: the flight from there crosses the fence itself, so
+    # landing at the goal cannot be written either, and no mission is
+    ending = plan_ending(result, "rtl", (15.0, 7.5))
+    assert ending.kind == "none" and ending.waypoints == ()
     (warning,) = ending.warnings
-    cause = warning.split("; nor ")[0]
+    cause, landing = warning.split("; nor can ")
     assert "fence" in cause and "labels" not in cause
-    assert ending.to_dict() == {"kind": "loiter", "clearance": ending.clearance,
-                                "note": ending.note}
+    assert landing.startswith("landing at the last waypoint") and "fence" in landing
+    assert ending.to_dict() == {"kind": "none", "clearance": None, "note": ending.note}
     assert isinstance(ending, Ending)
+    with pytest.raises(InputError, match=r"^m\.plan: not written: end: rtl cannot"):
+        ending.check_writable("m.plan")
 
 
 # ---------------------------------------------------------------- possibly feasible sites
@@ -442,73 +448,77 @@ def test_segment_checks_agree_with_every_sample_of_the_whole_segment(seed):
     assert any(verdicts) and not all(verdicts)  # the letters decide some, both ways
 
 
-def _brute_force_cells(judge, required: float):
-    """The workspace's own grid and its allowed cells, judged plainly: every cell's letter
-    from that grid, every centre measured exactly against every obstacle."""
+def _strict_cells(judge, required: float):
+    """The workspace's own grid and the cells whose whole square is plainly clear: every
+    region within half a diagonal of the centre counted in its letter, every obstacle kept
+    ``required`` beyond its radius from the whole square (a subset of the cells the way
+    home's product may use, for invariants that only forbid regions)."""
     grid = build_grid(judge.ws, judge.relaxed)
-    names = {r.name for r in judge.state_regions}
-    ok = np.array([judge.letter_ok(sorted(names & grid.label_sets[i]))
-                   for i in grid.label_ids], dtype=bool)
+    centres, half = grid.centers(), grid.resolution / math.sqrt(2)
+    points = shapely.points(centres)
+    near = {r.name: shapely.distance(points, r.shape.geometry) <= half
+            for r in judge.state_regions}
+    ok = np.array([judge.letter_ok(sorted(n for n, h in near.items() if h[k]))
+                   for k in range(grid.num_cells)], dtype=bool)
     for o, k in zip(judge.ws.obstacles, judge.keep_out):
-        ok &= o.distance(grid.centers()) - k - required >= 0
+        ok &= o.distance(centres) - k - required - half >= 0
     return grid, ok
 
 
-def _brute_force_way(judge, start_xy, home_xy, required: float):
-    """The shortest way over the whole grid built the plain way (:func:`_brute_force_cells`,
-    every move measured exactly against every obstacle), by scipy's Dijkstra as the way
-    home's search was first written."""
-    grid, ok = _brute_force_cells(judge, required)
-    cells = grid.centers()
+def _strict_way_length(judge, start_xy, home_xy, required: float) -> float:
+    """The length of the shortest way between the cells of the ends over the grid's moves
+    between :func:`_strict_cells` (inf when there is none), by scipy's Dijkstra."""
+    grid, ok = _strict_cells(judge, required)
     rows, cols, weights = [], [], []
     i, j = np.arange(grid.num_cells) % grid.nx, np.arange(grid.num_cells) // grid.nx
     for di, dj, w in grid.moves[1:]:  # the hover first
         inside = (0 <= i + di) & (i + di < grid.nx) & (0 <= j + dj) & (j + dj < grid.ny)
         src = np.flatnonzero(inside & ok)
         dst = src + dj * grid.nx + di
-        src, dst = src[ok[dst]], dst[ok[dst]]
-        segs = shapely.linestrings(np.stack([cells[src], cells[dst]], axis=1))
-        keep = np.ones(len(src), dtype=bool)
-        for g, k in zip(judge.geoms, judge.keep_out):
-            keep &= shapely.distance(segs, g) >= k + required
+        keep = ok[dst]
         rows += src[keep].tolist()
         cols += dst[keep].tolist()
         weights += [w] * int(keep.sum())
     s, t = cell_of(judge.ws, *start_xy), cell_of(judge.ws, *home_xy)
     if not (ok[s] and ok[t]):
-        return None
+        return math.inf
     graph = csr_matrix((weights, (rows, cols)), shape=(grid.num_cells,) * 2)
-    _, pred = dijkstra(graph, indices=s, return_predecessors=True)
-    if t != s and pred[t] < 0:
-        return None
-    path = [t]
-    while path[-1] != s:
-        path.append(int(pred[path[-1]]))
-    return [tuple(c) for c in cells[path[::-1]].tolist()]
+    return float(dijkstra(graph, indices=s)[t])
 
 
 @pytest.mark.parametrize("seed", range(8))
-def test_the_way_home_is_the_shortest_way_over_the_whole_grid_judged_plainly(
-        seed, monkeypatch):
-    """The same way, cell for cell, by scipy over the moves' matrix and by the compiled
-    search of large grids, as over the whole grid measured plainly (ties included)."""
+def test_the_way_home_through_the_product_is_sound_and_no_longer_than_a_plain_one(seed):
+    """The way home the product search finds keeps the clearance (exact distances) and the
+    invariants (every sample) on each move after its first cell (labelled by two points
+    only, as the plan's start cell is, and judged with the mission), ends in home's cell,
+    and is found, and no longer, wherever a plain Dijkstra over wholly clear cells finds
+    one: the product's graph holds that one."""
     rng = np.random.default_rng(100 + seed)
     data = _random_site(rng)
-    judge = _judge(data, INVARIANTS[seed % len(INVARIANTS)])
+    data["grid"].pop("mask", None)  # every cell a state, as the plain grid has them
+    judge = _judge(data, INVARIANTS[(0, 2)[seed % 2]])  # invariants that only forbid
     found = 0
     for k in range(5):
         required = float(rng.uniform(0, 0.4))
-        grid, ok = _brute_force_cells(judge, required)
-        # ends in allowed cells, near each other (the last pair anywhere)
+        grid, ok = _strict_cells(judge, required)
         free = grid.centers(np.flatnonzero(ok))
         a = free[rng.integers(len(free))] + rng.uniform(-0.2, 0.2, 2) * grid.resolution
         b = free[rng.choice(np.flatnonzero(np.hypot(*(free - a).T) < 8))]
         if k == 4:
             a, b = rng.uniform([0, 0], [20, 10], size=(2, 2))
         a, b = tuple(a.tolist()), tuple(b.tolist())
-        want = _brute_force_way(judge, a, b, required)
-        for compiled_from in (math.inf, 0):
-            monkeypatch.setattr(ending, "COMPILED_FROM", compiled_from)
-            assert ending._grid_way(judge, a, b, required) == want
-        found += want is not None and len(want) > 3
-    assert found  # some way of several cells was compared
+        plain = _strict_way_length(judge, a, b, required)
+        way = ending._grid_way(judge, a, b, required)
+        assert (way is not None) or math.isinf(plain)
+        if way is None:
+            continue
+        assert cell_of(judge.ws, *way[-1]) == cell_of(judge.ws, *b)
+        assert cell_of(judge.ws, *way[0]) == cell_of(judge.ws, *a)
+        length = sum(math.dist(p, q) for p, q in itertools.pairwise(way))
+        assert length <= plain + 1e-9
+        for p, q in itertools.pairwise(way[1:]):
+            qs = np.array([q])
+            assert _keeps_exactly(judge, p, qs, required).all()
+            assert _letters_ok_every_sample(judge, p, qs).all()
+        found += len(way) > 3
+    assert found  # some way of several cells was judged

@@ -202,6 +202,7 @@ def write_plan(result: PlanResult, path: str | Path, fmt: str | None = None, lap
         return write_mission(path, fmt, MissionJob(result.waypoints), stage)
     if ending is None:
         ending = plan_ending(result, end, ws.start[:2], laps)
+    ending.check_writable(path)
     check_margins(result, fmt, allow_margin, str(path), ending)
     acceptance, warnings = mission_acceptance(result, ending, laps)
     spec = MissionSpec(ws.origin, ws.altitude, ws.start[:2], laps=laps, end=end,

@@ -7,18 +7,21 @@ but never finish a recurrence (``G F span1``): the laps carry that, and the endi
 the invariants and the clearance only. The judged word is the whole finite mission (its
 waypoints' letters, the way home's letters) followed by hovering at the end point forever.
 
-- ``rtl``: the way home is a shortest path over the grid's cells from the last waypoint of the
-  final lap to home, through cells (and moves between them) that keep the clearance and whose
-  letters satisfy the propositional invariants, shortened to few waypoints without giving up
-  either; it is flown before the RTL item, so that the autopilot's own straight return starts
-  at home.
+- ``rtl``: the way home is searched as the plan is, through the product of the grid (at the
+  plan's resolution, starting at the last waypoint of the final lap, the radii grown by the
+  clearance kept) and the automaton of the invariants and ``F`` home's cell, by the plan's
+  own lasso search; its prefix is shortened to few waypoints without giving up the clearance
+  or the invariants, and the whole mission's word is judged again. It is flown before the
+  RTL item, so that the autopilot's own straight return starts at home.
 - ``land`` and ``loiter`` happen at the last waypoint, when hovering there keeps the
   invariants.
 
 The clearance kept is the inflation beyond every radius in force (safety radii, physical ones
 for a possibly feasible plan), but never more than the plan's own path keeps: an ending never
-makes the mission less safe than its plan. An ending that cannot be made safe is replaced by an
-unlimited loiter at the last waypoint, with a warning naming the cause.
+makes the mission less safe than its plan. An ending that cannot be made safe is replaced, with
+a warning naming the cause: ``rtl`` by landing at the last waypoint, ``land`` and ``loiter`` by
+``rtl``. When the replacement cannot be made safe either the ending is ``none`` and no mission
+file is written (:meth:`Ending.check_writable`): never an unlimited loiter that breaks them.
 """
 
 from __future__ import annotations
@@ -31,15 +34,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from ltlplan import robustness
-from ltlplan.geometry import GridCentres
+from ltlplan.exceptions import InputError
+from ltlplan.geometry import OBS, Rect, Region
 from ltlplan.interfaces import spot as spot_tool
 from ltlplan.paths.lasso import LassoPath, dedupe
 from ltlplan.paths.verify import path_clearance, path_letters
-from ltlplan.transys.grid import build_grid, cell_of, mask_cells
+from ltlplan.planning.attempt import backend_for, targets_of
+from ltlplan.spec.automaton import buchi
+from ltlplan.synth.search import find_lasso
+from ltlplan.transys.grid import build_grid, cell_of
 
 if TYPE_CHECKING:
     from ltlplan.planning.result import PlanResult
@@ -50,9 +55,8 @@ MIN_ACCEPTANCE = 0.5
 #: The least acceptance radius written when corner cuts force it down (metres).
 MIN_CUT = 0.01
 _SHORTCUT_CHUNK = 16  # shortcut candidates judged per call
-#: Grids of this many cells and more search the way home compiled (numba, loaded then), the
-#: smaller ones with scipy over a matrix of their moves: the same search, the same way home.
-COMPILED_FROM = 200_000
+#: The AP the way home's formula names the home cell by (see :func:`_home_ap`).
+HOME_AP = "home_cell"
 
 
 @dataclass(frozen=True)
@@ -60,7 +64,8 @@ class Ending:
     """The ending a mission file writes.
 
     ``kind`` is ``rtl``, ``land`` or ``loiter`` (what is written, which may differ from what
-    was ``requested``); ``waypoints`` the way home after the last waypoint, ending at home
+    was ``requested``), or ``none`` when no ending keeps the conditions (no mission file may
+    then be written: :meth:`check_writable`); ``waypoints`` the way home after the last waypoint, ending at home
     (local metres, ``rtl`` only); ``clearance`` the least distance from the ending (the way
     home, or the end point) to an obstacle minus its radius in force (None without
     obstacles); ``note`` one sentence saying what the ending keeps; ``warnings`` say why a
@@ -81,6 +86,15 @@ class Ending:
         {'kind': 'rtl', 'clearance': 0.5, 'note': 'n'}
         """
         return {"kind": self.kind, "clearance": self.clearance, "note": self.note}
+
+    def check_writable(self, path) -> None:
+        """Raise :class:`~ltlplan.exceptions.InputError` (exit 2) naming what breaks when
+        no ending can be written (``kind`` ``none``).
+
+        >>> Ending("land").check_writable("m.plan")
+        """
+        if self.kind == "none":
+            raise InputError(f"{path}: not written: {self.warnings[0]}")
 
     @property
     def path(self) -> LassoPath:
@@ -175,6 +189,10 @@ class _Judge:
         self.geoms = [o.geometry for o in ws.obstacles]
         self.step = ws.resolution / 4
         self.radius_name = "physical radius" if self.relaxed else "safety radius"
+        # the way home is searched where the plan was: at its (refined) resolution
+        self.resolution = float((getattr(result, "grid", None) or {}).get("resolution",
+                                                                          ws.resolution))
+        self.targets = targets_of(ws.obstacles, spot_tool.polarities(self.formula))
 
     def clearances(self, points: Sequence[tuple[float, float]]) -> np.ndarray:
         """Per obstacle, the least distance from the polyline (or point) minus the radius."""
@@ -236,36 +254,6 @@ def _mission_points(result: PlanResult, laps: int, home) -> list[tuple[float, fl
     return dedupe(LassoPath.of(result.waypoints, home, laps).vertices(close=False))[0]
 
 
-def _cell_slack(judge: _Judge, grid, required: float) -> np.ndarray:
-    """Per cell, the least distance of its centre to an obstacle minus radius and
-    ``required`` (inf far from every obstacle); each obstacle is measured on its window."""
-    ws, res = judge.ws, grid.resolution
-    slack = np.full(grid.num_cells, np.inf)
-    for o, r in zip(ws.obstacles, judge.keep_out, strict=True):
-        x0, y0, x1, y1 = o.core_box
-        pad = r + required + 2 * res
-        i0 = max(0, math.floor((x0 - pad - grid.xmin) / res))
-        i1 = min(grid.nx - 1, math.ceil((x1 + pad - grid.xmin) / res))
-        j0 = max(0, math.floor((y0 - pad - grid.ymin) / res))
-        j1 = min(grid.ny - 1, math.ceil((y1 + pad - grid.ymin) / res))
-        if i0 > i1 or j0 > j1:
-            continue
-        jj, ii = np.mgrid[j0:j1 + 1, i0:i1 + 1]
-        cells = (jj * grid.nx + ii).ravel()
-        d = o.distance(grid.centers(cells)) - r - required
-        slack[cells] = np.minimum(slack[cells], d)
-    return slack
-
-
-def _shifted(values: np.ndarray, di: int, dj: int, fill) -> np.ndarray:
-    """Return ``out[j, i] = values[j + dj, i + di]`` of a (ny, nx) array, ``fill`` outside."""
-    out = np.full_like(values, fill)
-    ny, nx = values.shape
-    out[max(0, -dj):ny - max(0, dj), max(0, -di):nx - max(0, di)] = \
-        values[max(0, dj):ny + min(0, dj), max(0, di):nx + min(0, di)]
-    return out
-
-
 def _keep(judge: _Judge, segs, required: float) -> np.ndarray:
     """Per segment, whether it keeps ``required`` beyond every obstacle's radius (exact
     distances, for the pairs whose boxes meet only)."""
@@ -279,192 +267,63 @@ def _keep(judge: _Judge, segs, required: float) -> np.ndarray:
     return ok
 
 
-def _steps(grid) -> list[tuple[int, int, float]]:
-    """The grid's moves but the hover, in its order: bit m of :func:`_cut_moves` is move m."""
-    return [(di, dj, w) for di, dj, w in grid.moves if (di, dj) != (0, 0)]
 
 
-def _way_grid(judge: _Judge):
-    """Return the grid the way home is searched on and its cells' verdicts on the
-    propositional invariants (bool per cell).
+def _home_ap(aps) -> str:
+    """Return an AP name for the home cell that the site does not use.
 
-    Only the invariants' regions are labelled: a cell's letter restricted to them is the
-    one the workspace's whole grid gives it (labels are per AP; a mask's left-out cells
-    carry no region, as there), and the obstacles only decide the clearance, which
-    :func:`_cell_slack` and :func:`_cut_moves` measure on their own windows.
+    >>> _home_ap(["home_cell", "obs"])
+    'home_cell_'
     """
-    ws = judge.ws
-    grid = build_grid(replace(ws, obstacles=(), regions=tuple(judge.state_regions),
-                              mask_buffer=None), judge.relaxed)
-    if judge.state is None or not judge.state_regions:
-        return grid, np.ones(grid.num_cells, dtype=bool)
-    verdict = np.array([judge.letter_ok(sorted(s)) for s in grid.label_sets], dtype=bool)
-    ok = verdict[grid.label_ids]
-    if ws.mask_buffer is not None:
-        centres = GridCentres(grid.nx, grid.ny, grid.xmin, grid.ymin, grid.resolution)
-        ok[~mask_cells(ws, centres, ws.mask_buffer)] = judge.letter_ok(())
-    return grid, ok
+    name = HOME_AP
+    while name in aps:
+        name += "_"
+    return name
 
 
-def _cut_moves(judge: _Judge, grid, ok: np.ndarray, slack: np.ndarray,
-               required: float) -> np.ndarray:
-    """Per cell, bit m set where move m (:func:`_steps`, at most 8) joins two allowed cells
-    but comes nearer an obstacle than its radius and ``required``.
-
-    Only moves with an end whose centre's slack is below half the move's length can (a
-    point of the move is at most that far from one of its ends): those are judged by
-    exact distances (:func:`_keep`), each from its own cell, the others are kept.
-    """
-    cut = np.zeros(grid.num_cells, dtype=np.uint8)
-    steps = _steps(grid)
-    if not judge.geoms or not steps:
-        return cut
-    nx, ny = grid.nx, grid.ny
-    # an allowed move's ends are allowed cells
-    close = np.flatnonzero((slack < max(w for _, _, w in steps) / 2) & ok)
-    for m, (di, dj, w) in enumerate(steps):
-        ends = close[slack[close] < w / 2]
-        i, j = ends % nx, ends // nx
-        # the moves out of such a cell and into it, kept inside the grid
-        src_i, src_j = np.concatenate([i, i - di]), np.concatenate([j, j - dj])
-        inside = ((0 <= src_i) & (src_i < nx) & (0 <= src_j) & (src_j < ny)
-                  & (0 <= src_i + di) & (src_i + di < nx) & (0 <= src_j + dj)
-                  & (src_j + dj < ny))
-        src = np.unique(src_j[inside] * nx + src_i[inside])
-        src = src[ok[src] & ok[src + dj * nx + di]]
-        dst = src + dj * nx + di
-        if len(src):
-            segs = shapely.linestrings(np.stack([grid.centers(src), grid.centers(dst)],
-                                                axis=1))
-            cut[src[~_keep(judge, segs, required)]] |= np.uint8(1 << m)
-    return cut
+def _way_formula(judge: _Judge, home_ap: str, invariants: bool = True) -> str:
+    """Return the formula the way home is searched for: the invariants, kept from the last
+    point on (without ``invariants``: only ``G !obs``), and reaching the home cell."""
+    reach = f"F {home_ap}"
+    if not invariants:
+        return f"G !{OBS} & {reach}"
+    return reach if judge.invariant is None else f"({judge.invariant}) & {reach}"
 
 
-def _edges(grid, ok: np.ndarray, cut: np.ndarray):
-    """The grid's moves between allowed cells that :func:`_cut_moves` keeps, as a CSR
-    matrix built row by row (each cell's moves in a fixed order)."""
-    shape = (grid.ny, grid.nx)
-    ok2 = ok.reshape(shape)
-    moves = _steps(grid)
-    allowed = np.zeros((grid.num_cells, len(moves)), dtype=bool)
-    for m, (di, dj, _) in enumerate(moves):
-        allowed[:, m] = (ok2 & _shifted(ok2, di, dj, False)).ravel() & ((cut >> m) & 1 == 0)
-    src, m = np.nonzero(allowed)  # row-major: sorted by source cell
-    offsets = np.array([dj * grid.nx + di for di, dj, _ in moves])
-    weights = np.array([w for _, _, w in moves])
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=grid.num_cells))])
-    return csr_matrix((weights[m], (src + offsets[m]).astype(np.int32), indptr),
-                      shape=(grid.num_cells, grid.num_cells))
+def _way_site(judge: _Judge, start_xy, home_xy, required: float, home_ap: str):
+    """Return the site the way home is searched on: the judged one at the plan's
+    resolution with conservative labels, starting at ``start_xy``, its obstacles' radii grown by ``required`` (but
+    those the formula asks to reach) and the cell of ``home_xy`` as the region ``home_ap``."""
+    ws, res = judge.ws, judge.resolution
+    # whole squares label the cells even where the site asks for centre labels: a move
+    # between two cells then keeps what both keep, and the way home is safe as searched
+    site = replace(ws, resolution=res, labels="conservative",
+                   start=(float(start_xy[0]), float(start_xy[1]), ws.start[2]))
+    home = cell_of(site, *home_xy)
+    nx = site.shape[0]
+    x0, y0 = ws.bounds[0] + (home % nx) * res, ws.bounds[1] + (home // nx) * res
+    cell = Region(home_ap, Rect((x0, y0), (x0 + res, y0 + res)))
+    return robustness.inflated(replace(site, regions=(*ws.regions, cell)), required,
+                               keep=judge.targets)
 
 
-_FOUND, _GROW, _UNREACHED = 0, 1, 2
-
-
-def _way_search(nx, ny, ok, cut, mdi, mdj, mw, target, hk, hv, hn, dist, pred):
-    """Dijkstra over the grid's allowed moves from the cells on the heap (``hk`` keys,
-    ``hv`` cells, ``hn[0]`` entries) into ``dist`` / ``pred``, until ``target`` is settled
-    (returns _FOUND), the heap could overflow (_GROW: grow it and call again, the search
-    resumes) or nothing is left (_UNREACHED).
-
-    A binary heap on (least distance, then greatest cell), entries superseded by a shorter
-    distance skipped when popped, a move taken when it is strictly shorter: the order of
-    scipy's ``dijkstra``, so each settled cell has the predecessor scipy gives it. Compiled
-    by :func:`_compiled_search`.
-    """
-    def first(ka, va, kb, vb):  # does entry a leave the heap before entry b?
-        return ka < kb or (ka == kb and va > vb)
-
-    n, nm = hn[0], mdi.shape[0]
-    while 0 < n <= hk.shape[0] - nm:  # room for the moves of the cell popped
-        d, u = hk[0], hv[0]
-        n -= 1
-        kk, vv = hk[n], hv[n]  # the last entry sifts down from the root
-        pos = 0
-        while 2 * pos + 1 < n:
-            c = 2 * pos + 1
-            if c + 1 < n and first(hk[c + 1], hv[c + 1], hk[c], hv[c]):
-                c += 1
-            if not first(hk[c], hv[c], kk, vv):
-                break
-            hk[pos], hv[pos] = hk[c], hv[c]
-            pos = c
-        hk[pos], hv[pos] = kk, vv
-        if d > dist[u]:
-            continue
-        if u == target:
-            hn[0] = n
-            return _FOUND
-        j = u // nx
-        i = u - j * nx
-        for m in range(nm):
-            ii, jj = i + mdi[m], j + mdj[m]
-            if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
-                continue
-            v = jj * nx + ii
-            nd = d + mw[m]
-            if not ok[v] or (cut[u] >> m) & 1 or dist[v] <= nd:
-                continue
-            dist[v], pred[v] = nd, u
-            pos = n  # a new entry sifts up from the end
-            n += 1
-            while pos > 0 and first(nd, v, hk[(pos - 1) // 2], hv[(pos - 1) // 2]):
-                hk[pos], hv[pos] = hk[(pos - 1) // 2], hv[(pos - 1) // 2]
-                pos = (pos - 1) // 2
-            hk[pos], hv[pos] = nd, v
-    hn[0] = n
-    return _GROW if n else _UNREACHED
-
-
-@cache
-def _compiled_search():
-    """:func:`_way_search` compiled (numba is imported here: only large grids use it)."""
-    from numba import njit
-
-    from ltlplan.geometry.compiled import JIT_OPTIONS
-
-    return njit(**JIT_OPTIONS)(_way_search)
-
-
-def _predecessors(grid, ok: np.ndarray, cut: np.ndarray, s: int, t: int):
-    """Return per cell its predecessor on a shortest way from ``s`` (valid on that way to
-    ``t``), or None when ``t`` cannot be reached: scipy's Dijkstra over the CSR moves below
-    :data:`COMPILED_FROM` cells, :func:`_way_search` from there (the same predecessors,
-    without a matrix of every move, and stopping at ``t``)."""
-    if grid.num_cells < COMPILED_FROM:
-        _, pred = dijkstra(_edges(grid, ok, cut), directed=True, indices=s,
-                           return_predecessors=True)
-        return None if t != s and pred[t] < 0 else pred
-    steps = _steps(grid)
-    mdi, mdj = (np.array([mv[k] for mv in steps], dtype=np.int64) for k in (0, 1))
-    mw = np.array([w for _, _, w in steps], dtype=float)
-    dist = np.full(grid.num_cells, np.inf)
-    dist[s] = 0.0
-    cells = np.int32 if grid.num_cells < 2**31 else np.int64  # less to write: 8% faster
-    pred = np.empty(grid.num_cells, dtype=cells)  # read only along the way found
-    hk, hv, hn = np.zeros(4096), np.full(4096, s, dtype=cells), np.ones(1, dtype=np.int64)
-    search = _compiled_search()
-    while (status := search(grid.nx, grid.ny, ok, cut, mdi, mdj, mw, t, hk, hv, hn, dist,
-                            pred)) == _GROW:
-        hk, hv = np.concatenate([hk, hk]), np.concatenate([hv, hv])
-    return pred if status == _FOUND else None
-
-
-def _grid_way(judge: _Judge, start_xy, home_xy, required: float):
-    """Return the cell centres of a shortest way from ``start_xy`` to ``home_xy`` that keeps
-    ``required`` and the propositional invariants, or None."""
-    grid, ok = _way_grid(judge)
-    slack = _cell_slack(judge, grid, required)
-    ok &= slack >= 0
-    s, t = cell_of(judge.ws, *start_xy), cell_of(judge.ws, *home_xy)
-    if not (ok[s] and ok[t]):
+def _grid_way(judge: _Judge, start_xy, home_xy, required: float, invariants: bool = True):
+    """Return the cell centres of the cheapest way from ``start_xy`` to the cell of
+    ``home_xy`` that keeps ``required`` and the invariants, or None: the prefix of the
+    optimal lasso of the product of the grid (:func:`_way_site`, labelled as the plan's)
+    and the automaton of :func:`_way_formula` (of ``invariants``), by the plan's own search
+    (:func:`~ltlplan.synth.search.find_lasso`)."""
+    home_ap = _home_ap(judge.ws.aps)
+    formula = spot_tool.parse_formula(_way_formula(judge, home_ap, invariants))
+    automaton = buchi(formula)
+    site = _way_site(judge, start_xy, home_xy, required, home_ap)
+    grid = build_grid(site, judge.relaxed, spot_tool.polarities(formula))
+    lasso, _, _ = find_lasso(backend_for(grid.num_cells, automaton.num_states), grid,
+                             automaton)
+    if lasso is None:
         return None
-    pred = _predecessors(grid, ok, _cut_moves(judge, grid, ok, slack, required), s, t)
-    if pred is None:
-        return None
-    path = [t]
-    while path[-1] != s:
-        path.append(int(pred[path[-1]]))
-    return [tuple(c) for c in grid.centers(path[::-1]).tolist()]
+    cells = np.asarray([*lasso.prefix, lasso.suffix[0]], dtype=np.int64)
+    return [tuple(c) for c in grid.centers(cells // automaton.num_states).tolist()]
 
 
 def _box_samples(p: np.ndarray, qs: np.ndarray, counts: np.ndarray, box):
@@ -558,8 +417,17 @@ def _shorten(judge: _Judge, points: list, required: float) -> list:
 
 
 def _blocked(judge: _Judge, last, home_xy, required: float) -> str:
-    """Why no way home was found: the obstacle the straight line comes too near, else the
-    regions on it that the invariants forbid."""
+    """Why no way home was found: the invariants, when a way keeping only the clearance
+    exists (naming the regions they forbid on the straight line), else the obstacle the
+    straight line comes too near."""
+    if judge.invariant is not None and _grid_way(judge, last, home_xy, required,
+                                                 invariants=False) is not None:
+        regions = {r.name for r in judge.state_regions}  # those the letters are judged by
+        bad = sorted({ap for lbl in judge.letters([last, home_xy]) if not judge.letter_ok(lbl)
+                      for ap in lbl if ap in regions})
+        line = f" (the straight line enters {', '.join(bad)})" if bad else ""
+        return (f"no way home through the grid keeps {judge.invariant_text} from the last "
+                f"waypoint on{line}")
     c = judge.clearances([last, home_xy])
     near = [k for k in np.argsort(c) if c[k] < required]
     if near:
@@ -570,14 +438,8 @@ def _blocked(judge: _Judge, last, home_xy, required: float) -> str:
         return (f"no way home through the grid keeps {required:.2f} m beyond the "
                 f"{judge.radius_name} of {o.name} ({judge.keep_out[near[0]]:g} m){more}: the "
                 f"straight line passes {c[near[0]] + judge.keep_out[near[0]]:.2f} m from {what}")
-    regions = {r.name for r in judge.ws.regions}
-    bad = sorted({ap for lbl in judge.letters([last, home_xy]) if not judge.letter_ok(lbl)
-                  for ap in lbl if ap in regions})
-    if bad:
-        return (f"no way home through the grid avoids {', '.join(bad)}, which "
-                f"{judge.invariant_text} forbids")
-    return (f"no way home through the grid keeps {judge.invariant_text} and "
-            f"{required:.2f} m beyond every {judge.radius_name}")
+    return (f"no way home through the grid keeps {required:.2f} m beyond every "
+            f"{judge.radius_name}")
 
 
 def _rtl(judge: _Judge, mission, home_xy, required: float):
@@ -643,6 +505,17 @@ def _note(judge: _Judge, kind: str, laps: int, way, clearance, required: float, 
     return f"{where} after {laps_text}, keeping {keeps}; {rest}"
 
 
+#: What replaces a requested ending that cannot be made safe: never an unlimited loiter.
+_FALLBACK = {"rtl": "land", "land": "rtl", "loiter": "rtl"}
+
+
+def _try(judge: _Judge, kind: str, mission, home, required: float):
+    """Return (way, clearance, None) for the ending ``kind`` when it keeps the conditions,
+    else (None, None, the cause)."""
+    return (_rtl(judge, mission, home, required) if kind == "rtl"
+            else _at_last(judge, kind, mission, required))
+
+
 def plan_ending(result: PlanResult, end: str, home_xy: Sequence[float], laps: int = 1,
                 inflate: float | None = None) -> Ending:
     """Return the ending of a plan's mission (see the module's docstring).
@@ -668,20 +541,24 @@ def plan_ending(result: PlanResult, end: str, home_xy: Sequence[float], laps: in
     required = (judge.inflate if plan_clearance is None
                 else max(0.0, min(judge.inflate, plan_clearance)))
     mission = _mission_points(result, laps, home)
-    attempt = (_rtl(judge, mission, home, required) if end == "rtl"
-               else _at_last(judge, end, mission, required))
     kind, warnings = end, []
-    way, clearance, cause = attempt
+    way, clearance, cause = _try(judge, end, mission, home, required)
     if cause is not None:
-        kind = "loiter"
+        kind = _FALLBACK[end]
         message = f"end: {end} cannot be made safe: {cause}"
-        way, clearance, cause2 = _at_last(judge, "loiter", mission, required)
-        if cause2 is not None:
-            message += f"; nor can an unlimited loiter be: {cause2}"
-            way, clearance = (), judge.clearance(mission[-1:])
+        way, clearance, cause2 = _try(judge, kind, mission, home, required)
         last = mission[-1]
-        warnings.append(f"{message}; wrote an unlimited loiter at the last waypoint "
-                        f"({last[0]:.2f}, {last[1]:.2f})")
+        if cause2 is not None:
+            what = "the way home" if kind == "rtl" else "landing at the last waypoint"
+            refusal = (f"{message}; nor can {what}: {cause2}; no mission file can end "
+                       "safely, none is written")
+            note = (f"{end} refused: {refusal.split(': ', 2)[2]}. Another --end, a "
+                    "different home, or a formula that allows ending there may do")
+            return Ending("none", (), None, note, end, (refusal,))
+        done = (f"rtl by a way home of {len(way)} leg{'s' if len(way) != 1 else ''}"
+                if kind == "rtl"
+                else f"land at the last waypoint ({last[0]:.2f}, {last[1]:.2f})")
+        warnings.append(f"{message}; wrote {done} instead")
     word = judge.letters(mission + list(way))
     note = _note(judge, kind, laps, way, clearance, required, word)
     if warnings:
