@@ -44,7 +44,7 @@ from ltlplan.paths.verify import path_clearance, path_letters
 from ltlplan.planning.attempt import backend_for, targets_of
 from ltlplan.spec.automaton import buchi
 from ltlplan.synth.search import find_lasso
-from ltlplan.transys.grid import build_grid, cell_of
+from ltlplan.transys.grid import build_grid, cell_of, label_polarity
 
 if TYPE_CHECKING:
     from ltlplan.planning.result import PlanResult
@@ -307,17 +307,22 @@ def _way_site(judge: _Judge, start_xy, home_xy, required: float, home_ap: str):
                                keep=judge.targets)
 
 
-def _grid_way(judge: _Judge, start_xy, home_xy, required: float, invariants: bool = True):
+def _grid_way(judge: _Judge, start_xy, home_xy, required: float, invariants: bool = True,
+              optimistic: bool = False):
     """Return the cell centres of the cheapest way from ``start_xy`` to the cell of
     ``home_xy`` that keeps ``required`` and the invariants, or None: the prefix of the
-    optimal lasso of the product of the grid (:func:`_way_site`, labelled as the plan's)
-    and the automaton of :func:`_way_formula` (of ``invariants``), by the plan's own search
-    (:func:`~ltlplan.synth.search.find_lasso`)."""
+    optimal lasso of the product of the grid (:func:`_way_site`, labelled as the plan's,
+    or with ``optimistic`` as favourably as any point of a cell allows: a way then to be
+    verified) and the automaton of :func:`_way_formula` (of ``invariants``), by the plan's
+    own search (:func:`~ltlplan.synth.search.find_lasso`)."""
     home_ap = _home_ap(judge.ws.aps)
     formula = spot_tool.parse_formula(_way_formula(judge, home_ap, invariants))
     automaton = buchi(formula)
     site = _way_site(judge, start_xy, home_xy, required, home_ap)
-    grid = build_grid(site, judge.relaxed, spot_tool.polarities(formula))
+    polarity = spot_tool.polarities(formula)
+    if optimistic:
+        polarity = {ap: -sign for ap, sign in label_polarity(site, polarity).items()}
+    grid = build_grid(site, judge.relaxed, polarity)
     lasso, _, _ = find_lasso(backend_for(grid.num_cells, automaton.num_states), grid,
                              automaton)
     if lasso is None:
@@ -444,13 +449,29 @@ def _blocked(judge: _Judge, last, home_xy, required: float) -> str:
 
 def _rtl(judge: _Judge, mission, home_xy, required: float):
     """Return (way home after the mission's last point, its clearance, None) or (None, None,
-    the cause)."""
+    the cause): the straight line when it keeps the conditions, else the way through the
+    product with the plan's labels, else (as the plan tries them when its own find no
+    lasso) with the labels most in its favour, each kept only when it verifies."""
     last = mission[-1]
-    straight = _segments_ok(judge, last, np.array([home_xy], dtype=float), required)[0]
-    way = [last, home_xy] if straight else _grid_way(judge, last, home_xy, required)
-    if way is None:
-        return None, None, _blocked(judge, last, home_xy, required)
-    points = [last, *way[1:]]
+    if _segments_ok(judge, last, np.array([home_xy], dtype=float), required)[0]:
+        return _judged_way(judge, mission, [last, home_xy], home_xy, required)
+    cause = None
+    for optimistic in (False, True):
+        way = _grid_way(judge, last, home_xy, required, optimistic=optimistic)
+        if way is not None:
+            found = _judged_way(judge, mission, way, home_xy, required)
+            if found[2] is None:
+                return found
+            # what the plan's labels found, and why it failed, is the cause to name
+            cause = cause or (None if optimistic else found[2])
+    return None, None, cause or _blocked(judge, last, home_xy, required)
+
+
+def _judged_way(judge: _Judge, mission, way, home_xy, required: float):
+    """Return (``way`` after the mission's last point, shortened, ending at home; its
+    clearance; None) when it keeps the clearance and the invariants over the whole
+    mission's word, else (None, None, the cause)."""
+    points = [mission[-1], *way[1:]]
     if points[-1] != home_xy:
         points.append(home_xy)
     points = _shorten(judge, [p for k, p in enumerate(points) if k == 0 or p != points[k - 1]],
