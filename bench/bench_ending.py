@@ -49,7 +49,6 @@ import ltlplan.planning.ending as ending
 from ltlplan.planning import plan
 from ltlplan.synth.implicit import warm_up
 warm_up()
-ending.COMPILED_FROM = 0
 r = plan({path!r}, formula={formula!r})
 ending.plan_ending(r, "rtl", r.workspace.start[:2])
 """
