@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -118,15 +118,26 @@ def simplify(
             run_end[k] = run_end[k + 1]
     segment_ok = _SegmentCheck(ws, relaxed)
     pts = np.asarray(points, dtype=float)
-    keep = [0]
-    i = 0
+    return greedy_shortcut(n, lambda i, js: segment_ok(pts[i], pts[js], labels[i]), run_end)
+
+
+def greedy_shortcut(n: int, fine: Callable[[int, np.ndarray], np.ndarray],
+                    ends: Sequence[int] | None = None, chunk: int = _CHUNK) -> list[int]:
+    """Return the indices kept by a greedy shortcut of points ``0 .. n - 1``: from each kept
+    point ``i``, the farthest point before the first that ``fine(i, candidates)`` refuses
+    (an array of bools per candidate index), looking no farther than ``ends[i]`` (default
+    the last point), ``chunk`` candidates a call.
+
+    >>> greedy_shortcut(5, lambda i, js: js - i <= 2)
+    [0, 2, 4]
+    """
+    keep, i = [0], 0
     while i < n - 1:
-        j = i + 1
+        j, end = i + 1, n - 1 if ends is None else ends[i]
         # the first end point that fails, looked for a chunk of candidates at a time
-        while j < run_end[i]:
-            top = min(run_end[i], j + _CHUNK)
-            fine = segment_ok(pts[i], pts[j + 1: top + 1], labels[i])
-            bad = np.flatnonzero(~fine)
+        while j < end:
+            top = min(end, j + chunk)
+            bad = np.flatnonzero(~np.asarray(fine(i, np.arange(j + 1, top + 1))))
             if len(bad):
                 j += int(bad[0])
                 break

@@ -41,6 +41,7 @@ from ltlplan.geometry import OBS, Rect, Region
 from ltlplan.interfaces import spot as spot_tool
 from ltlplan.paths.lasso import LassoPath, dedupe
 from ltlplan.paths.verify import path_clearance, path_letters
+from ltlplan.paths.waypoints import greedy_shortcut
 from ltlplan.planning.attempt import backend_for, targets_of
 from ltlplan.spec.automaton import buchi
 from ltlplan.synth.search import find_lasso
@@ -406,18 +407,8 @@ def _shorten(judge: _Judge, points: list, required: float) -> list:
     """Return ``points`` with the ones a straight segment can skip removed (greedy, from
     each kept point to the farthest point before the first one it cannot reach)."""
     pts = np.asarray(points, dtype=float)
-    keep, i, n = [0], 0, len(pts)
-    while i < n - 1:
-        j = i + 1
-        while j < n - 1:
-            top = min(n - 1, j + _SHORTCUT_CHUNK)
-            bad = np.flatnonzero(~_segments_ok(judge, pts[i], pts[j + 1: top + 1], required))
-            if len(bad):
-                j += int(bad[0])
-                break
-            j = top
-        keep.append(j)
-        i = j
+    keep = greedy_shortcut(len(pts), lambda i, js: _segments_ok(judge, pts[i], pts[js], required),
+                           chunk=_SHORTCUT_CHUNK)
     return [points[k] for k in keep]
 
 
