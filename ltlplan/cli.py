@@ -7,6 +7,7 @@ Shell completion comes from click: ``eval "$(_LTLPLAN_COMPLETE=bash_source ltlpl
 from __future__ import annotations
 
 import re
+import signal
 import sys
 import traceback
 from contextlib import contextmanager
@@ -21,6 +22,8 @@ from ltlplan.exceptions import InputError, LtlplanError
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 #: A grid from which planning shows its stages on a terminal.
 PROGRESS_CELLS = 100_000
+#: Exit code of a run stopped by Ctrl-C or SIGINT (128 + 2, as shells report it).
+INTERRUPTED = 130
 
 
 class _RegistryChoice(click.Choice):
@@ -257,6 +260,7 @@ class _Group(click.Group):
 
     def main(self, *args, **kwargs):
         kwargs["standalone_mode"] = False
+        _heed_interrupts()
         try:
             return super().main(*args, **kwargs)
         except click.UsageError as err:
@@ -267,9 +271,20 @@ class _Group(click.Group):
         except click.ClickException as err:
             _stderr(f"error: {err.format_message()}")
             sys.exit(err.exit_code)
-        except click.exceptions.Abort:
+        except click.exceptions.Abort as err:
+            if isinstance(err.__cause__, KeyboardInterrupt):
+                _stderr("interrupted")
+                sys.exit(INTERRUPTED)
             _stderr("aborted")
             sys.exit(1)
+
+
+def _heed_interrupts() -> None:
+    """Make SIGINT raise KeyboardInterrupt even when ltlplan was started with it ignored (a
+    shell starts a script's background jobs so): ``kill -INT`` must stop a run, not be
+    dropped while the outputs are still written."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]},

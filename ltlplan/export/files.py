@@ -5,8 +5,11 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import stat
 import tempfile
+import threading
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -134,6 +137,24 @@ def check_output_folder(folder: str | Path) -> Path:
     return folder
 
 
+@contextmanager
+def _interrupts_held():
+    """Hold a SIGINT back while the block runs and raise it after (main thread only: signal
+    handlers can be set nowhere else, nor restored when not set from Python)."""
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list = []
+    signal.signal(signal.SIGINT, lambda *sig: held.append(sig))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if held and callable(previous):
+            previous(*held[0])
+
+
 class Staging:
     """Outputs written to temporary names, renamed into place together once all are complete.
 
@@ -167,13 +188,15 @@ class Staging:
         return Path(final)
 
     def commit(self) -> None:
-        """Rename every staged file into place."""
+        """Rename every staged file into place (a Ctrl-C meanwhile is raised after the last
+        rename: the outputs are all old or all new)."""
         mask = os.umask(0)
         os.umask(mask)
-        for tmp, final in self._pending:
-            os.chmod(tmp, 0o666 & ~mask)
-            os.replace(tmp, final)
-        self._pending.clear()
+        with _interrupts_held():
+            for tmp, final in self._pending:
+                os.chmod(tmp, 0o666 & ~mask)
+                os.replace(tmp, final)
+            self._pending.clear()
 
     def __enter__(self) -> Self:
         return self

@@ -327,14 +327,21 @@ class RolloutPool:
         status = np.empty(len(ids), dtype=np.int64)
         tasks = -(-len(ids) // self.chunk)
         threads = min(self.threads, tasks) if tasks > 1 else 1
+        c = self.chunk
         if threads < 2:
-            fly_serial(ids, s_end, nbase, loop, status)
+            # chunk by chunk: Python raises a pending Ctrl-C between them (compiled code cannot)
+            for a in range(0, len(ids), c):
+                fly_serial(ids[a:a + c], s_end, nbase, loop, status[a:a + c])
             return status
         if self._pool is None:
             self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="ltlplan-fly")
-        c = self.chunk
         tasks = [self._pool.submit(fly_serial, ids[a:a + c], s_end, nbase, loop, status[a:a + c])
                  for a in range(0, len(ids), c)]
-        for task in tasks:
-            task.result()
+        try:
+            for task in tasks:
+                task.result()
+        finally:
+            # on Ctrl-C (or a failed chunk) only the running chunks finish, not the queued
+            for task in tasks:
+                task.cancel()
         return status
