@@ -169,3 +169,133 @@ def _border_obstacles(grid: GridTS, part: np.ndarray, obstacles: set[str]) -> li
     for lid in np.unique(grid.label_ids[ring]):
         names |= {ap for ap in grid.label_sets[lid] if ap != "obs"}
     return sorted(names & obstacles)
+
+
+# ================================================================ resolution-free proofs
+
+
+def _zones(ws: Workspace, relaxed: bool, free: frozenset[str]) -> dict[str, object]:
+    """The obstacles' keep-out zones as shapely geometries (the radius in force), ``free``
+    aside. A buffer's chords lie inside its circle: a zone never grows, a proof that it
+    blocks stays sound."""
+    return {o.name: o.geometry.buffer(o.keep_out(relaxed)) for o in ws.obstacles
+            if o.name not in free and not o.moving}
+
+
+def _forbidden_targets(ws: Workspace, spec: Spec) -> str | None:
+    """Say so when the formula asks to reach an obstacle that it also forbids as ``obs``."""
+    names = [o.name for o in ws.obstacles if o.name in spec.aps]
+    if not names:
+        return None
+    union = " | ".join(o.name for o in ws.obstacles)
+    tie = spot_tool.parse_formula(f"G(obs <-> ({union}))")
+    tied = spot_tool.conjunction(spec.formula, tie)
+    for name in names:
+        if (spot_tool.implies(spec.formula, spot_tool.parse_formula(f"F {name}"))
+                and spot_tool.implies(tied, spot_tool.parse_formula(f"G !{name}"))):
+            return (f"F {name} asks to enter obstacle {name}, which G !obs forbids ({name} "
+                    "is one of the obstacles, so it implies obs)")
+    return None
+
+
+def _held_corridors(ws: Workspace, spec: Spec) -> list[tuple[object, object, object]]:
+    """Return (corridor, head, tail) regions the formula must fly through, head to tail,
+    without leaving the corridor (``F (c_start & (c U c_end))``)."""
+    regions = {r.name: r for r in ws.regions}
+    out = []
+    for name, region in regions.items():
+        head, tail = regions.get(f"{name}_start"), regions.get(f"{name}_end")
+        if head is None or tail is None or name not in spec.aps:
+            continue
+        tie = spot_tool.parse_formula(f"G(({head.name} | {tail.name}) -> {name})")
+        demand = spot_tool.parse_formula(f"F ({head.name} & ({name} U {tail.name}))")
+        if spot_tool.implies(spot_tool.conjunction(spec.formula, tie), demand):
+            out.append((region, head, tail))
+    return out
+
+
+def _joined(part, a, b) -> bool:
+    """True when one connected piece of ``part`` meets both ``a`` and ``b``."""
+    pieces = getattr(part, "geoms", [part])
+    return any(p.intersects(a) and p.intersects(b) for p in pieces if not p.is_empty)
+
+
+def _corridor_blocker(zones: dict, corridor, head, tail) -> str | None:
+    """Say which obstacles cut a held corridor between its head and tail, if any do."""
+    import shapely
+
+    band = corridor.shape.geometry
+    cut = {n: z for n, z in zones.items() if z.intersects(band)}
+    if not cut or _joined(band.difference(shapely.union_all(list(cut.values()))),
+                          head.shape.geometry, tail.shape.geometry):
+        return None
+    alone = [n for n in cut if _joined(
+        band.difference(shapely.union_all([z for m, z in cut.items() if m != n])),
+        head.shape.geometry, tail.shape.geometry)]
+    names = " or ".join(alone) if alone else ", ".join(sorted(cut))
+    return (f"corridor '{corridor.name}' cannot be flown from {head.name} to {tail.name} "
+            f"({corridor.name} U {tail.name}) without entering the radius of "
+            f"{', '.join(sorted(cut))}; without {names} it could be done")
+
+
+def _enclosure(ws: Workspace, spec: Spec, zones: dict) -> str | None:
+    """Say so when a region the formula needs lies inside the obstacles' zones or outside
+    the free space the start can reach, whatever the grid."""
+    import shapely
+    from shapely.geometry import Point, box
+
+    free_space = box(*ws.bounds).difference(shapely.union_all(list(zones.values())))
+    start = Point(ws.start[:2])
+    pieces = [p for p in getattr(free_space, "geoms", [free_space]) if not p.is_empty]
+    home = next((p for p in pieces if p.distance(start) < 1e-9), None)
+    if home is None:
+        return None  # the start's own cell problem is reported elsewhere
+    regions = {r.name: r for r in ws.regions}
+    for name in needed_regions(spec, ws):
+        area = regions[name].shape.geometry
+        inside = [p for p in pieces if p.intersects(area)]
+        if not inside:
+            within = sorted(n for n, z in zones.items() if z.intersects(area))
+            return (f"region '{name}', which the formula needs, lies entirely within the "
+                    f"radius of {', '.join(within) or 'the obstacles'}")
+        if home not in inside:
+            ring = sorted({n for n, z in zones.items() for p in inside if z.distance(p) < 1e-6})
+            return (f"region '{name}', which the formula needs, is unreachable from the "
+                    f"start: the region is enclosed by {', '.join(ring) or 'the bounds'}")
+    return None
+
+
+def continuous_blocker(ws: Workspace, spec: Spec, relaxed: bool,
+                       free: frozenset[str] = frozenset()) -> str | None:
+    """Return why no run can exist in continuous space, whatever the grid's resolution (so
+    refinement cannot help), or None when nothing is proven: the formula asks to enter an
+    obstacle it forbids, a needed region is enclosed or covered by obstacle zones (radii in
+    force: physical ones when ``relaxed``), or obstacles cut a corridor the formula holds.
+    Only for formulas that forbid every obstacle (``G !obs``); ``free`` are targets."""
+    target = _forbidden_targets(ws, spec)
+    if target is not None:
+        return target
+    if not spot_tool.implies(spec.formula, spot_tool.parse_formula("G !obs")):
+        return None
+    zones = _zones(ws, relaxed, free)
+    if not zones:
+        return None
+    for corridor, head, tail in _held_corridors(ws, spec):
+        reason = _corridor_blocker(zones, corridor, head, tail)
+        if reason is not None:
+            return reason
+    return _enclosure(ws, spec, zones)
+
+
+def narrow_corridor(ws: Workspace, spec: Spec, tube: float) -> str | None:
+    """Say so when a corridor the formula holds the vehicle in (``c U c_end``) is narrower
+    than the noise tube (rho / alpha, the distance the closed loop strays from its path):
+    no flight can then be promised to stay inside it."""
+    for corridor, _, _ in _held_corridors(ws, spec):
+        width = getattr(corridor.shape, "width", None)
+        if width is not None and width / 2 < tube:
+            return (f"corridor '{corridor.name}' has a half-width of {width / 2:.3g} m, "
+                    f"narrower than the {tube:.3g} m noise tube (rho / alpha) the closed loop "
+                    "strays within: a flight cannot be promised to stay inside it; lower the "
+                    "noise or widen the corridor")
+    return None

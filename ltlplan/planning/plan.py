@@ -23,7 +23,12 @@ from ltlplan.planning.attempt import (
     silent,
     targets_of,
 )
-from ltlplan.planning.diagnosis import infeasible_reason, start_cell_problem
+from ltlplan.planning.diagnosis import (
+    continuous_blocker,
+    infeasible_reason,
+    narrow_corridor,
+    start_cell_problem,
+)
 from ltlplan.planning.resources import check_resources
 from ltlplan.planning.result import (
     FEASIBLE,
@@ -110,6 +115,10 @@ def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[Attempt, flo
     for k, res in enumerate(_resolutions(site.planned)):
         ws = replace(site.planned, resolution=res)
         if k:
+            # a blocker that no resolution removes: refining would only cost time and memory
+            if continuous_blocker(site.planned, site.spec, relaxed, site.targets):
+                hopeful = False
+                break
             try:
                 check_resources(ws, site.automaton.num_states, site.max_memory, relaxed)
             except InputError:
@@ -207,6 +216,9 @@ def _infeasible_reason(site: _Site, chosen: Attempt, safe: Attempt, finest: floa
     the cells' centres at the finest resolution tried when refinement ran out, else as
     favourably as the cells allow), or that a finer grid may find one."""
     ws = site.planned
+    blocker = continuous_blocker(ws, site.spec, True, site.targets)
+    if blocker is not None:
+        return blocker
     if hopeful:
         ws = replace(ws, resolution=finest, labels="center")
         physical = build_grid(ws, relaxed=True)
@@ -298,15 +310,21 @@ def plan(
                  polarity, float(alpha), inflate, max_memory, targets)
     classification, chosen, safe, finest, hopeful = _search(site, warnings, progress)
     t_search = time.perf_counter() - t2
+    rho = robustness.rho(ws, noise_scale)
+    # the class follows from the tube: a held corridor narrower than it is never flown safely
+    narrow = (narrow_corridor(ws, spec, rho / ws.controller.alpha)
+              if classification != INFEASIBLE else None)
+    if narrow is not None:
+        classification, reason = INFEASIBLE, narrow
+    else:
+        reason = _reason(site, classification, chosen, safe, finest, hopeful, bool(warnings),
+                         progress)
     relaxed = classification == POSSIBLY_FEASIBLE
-    reason = _reason(site, classification, chosen, safe, finest, hopeful, bool(warnings),
-                     progress)
     lasso = chosen.lasso if classification != INFEASIBLE else None
     verification = chosen.verification if lasso is not None else None
     if verification is not None and not verification.ok and ws.labels != "center":
         warnings.append(f"the plan does not verify in continuous space: {verification.message()}")
     classification, reason, soft_json = soft_verdict(classification, reason, selection)
-    rho = robustness.rho(ws, noise_scale)
     return PlanResult(
         classification=classification, reason=reason, warnings=tuple(warnings),
         formula=str(spec.formula), alpha=float(alpha), relaxed=relaxed,
