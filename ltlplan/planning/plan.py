@@ -259,6 +259,20 @@ def _reason(site: _Site, classification: str, chosen: Attempt, safe: Attempt,
     return reason if note is None else f"{reason}; {note}"
 
 
+def _verdict(site: _Site, found: tuple, warned: bool, progress: Progress,
+             tube: float) -> tuple[str, str]:
+    """Return the class and reason of what :func:`_search` ``found``: infeasible when a
+    corridor the formula holds is narrower than the noise ``tube`` (the class follows from
+    the tube: such a corridor is never flown safely), else the search's class."""
+    classification, chosen, safe, finest, hopeful = found
+    narrow = (narrow_corridor(site.bare, site.spec, tube)
+              if classification != INFEASIBLE else None)
+    if narrow is not None:
+        return INFEASIBLE, narrow
+    return classification, _reason(site, classification, chosen, safe, finest, hopeful,
+                                   warned, progress)
+
+
 def plan(
     workspace: Workspace | str | Path,
     formula: str | None = None,
@@ -311,14 +325,8 @@ def plan(
     classification, chosen, safe, finest, hopeful = _search(site, warnings, progress)
     t_search = time.perf_counter() - t2
     rho = robustness.rho(ws, noise_scale)
-    # the class follows from the tube: a held corridor narrower than it is never flown safely
-    narrow = (narrow_corridor(ws, spec, rho / ws.controller.alpha)
-              if classification != INFEASIBLE else None)
-    if narrow is not None:
-        classification, reason = INFEASIBLE, narrow
-    else:
-        reason = _reason(site, classification, chosen, safe, finest, hopeful, bool(warnings),
-                         progress)
+    classification, reason = _verdict(site, (classification, chosen, safe, finest, hopeful),
+                                      bool(warnings), progress, rho / ws.controller.alpha)
     relaxed = classification == POSSIBLY_FEASIBLE
     lasso = chosen.lasso if classification != INFEASIBLE else None
     verification = chosen.verification if lasso is not None else None
