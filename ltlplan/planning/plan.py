@@ -155,7 +155,8 @@ def _search(site: _Site, warnings: list[str], progress: Progress):
     if safe.lasso is not None and (safe.verified or center):
         return FEASIBLE, safe, safe, finest, False
     ws = site.bare
-    if not any(o.relaxable and o.radius < o.safety_radius for o in ws.obstacles):
+    if (not any(o.relaxable and o.radius < o.safety_radius for o in ws.obstacles)
+            or continuous_blocker(site.planned, site.spec, True, site.targets)):
         return INFEASIBLE, safe, safe, finest, hopeful
     relaxed, relaxed_finest, relaxed_hopeful = _solve(site, True, progress)
     if relaxed.lasso is not None and (relaxed.verified or center):
@@ -194,8 +195,8 @@ def _closer_than(site: _Site, attempt: Attempt, metres: float) -> list[str]:
 def _inflation_note(site: _Site, progress: Progress) -> str | None:
     """Say so when the mission is feasible with bare safety radii and only the inflation
     stops it, naming the obstacles the bare plan passes closer to than the inflation."""
-    if site.inflate <= 0:
-        return None
+    if site.inflate <= 0 or continuous_blocker(site.bare, site.spec, False, site.targets):
+        return None  # a site blocked with bare radii has no bare plan either
     bare = replace(site, planned=site.bare, inflate=0.0)
     attempt = _attempt(bare, site.bare, False, progress)
     if not attempt.verified:
