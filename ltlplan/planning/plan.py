@@ -23,7 +23,12 @@ from ltlplan.planning.attempt import (
     silent,
     targets_of,
 )
-from ltlplan.planning.diagnosis import infeasible_reason, start_cell_problem
+from ltlplan.planning.diagnosis import (
+    continuous_blocker,
+    infeasible_reason,
+    narrow_corridor,
+    start_cell_problem,
+)
 from ltlplan.planning.resources import check_resources
 from ltlplan.planning.result import (
     FEASIBLE,
@@ -110,6 +115,10 @@ def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[Attempt, flo
     for k, res in enumerate(_resolutions(site.planned)):
         ws = replace(site.planned, resolution=res)
         if k:
+            # a blocker that no resolution removes: refining would only cost time and memory
+            if continuous_blocker(site.planned, site.spec, relaxed, site.targets):
+                hopeful = False
+                break
             try:
                 check_resources(ws, site.automaton.num_states, site.max_memory, relaxed)
             except InputError:
@@ -146,7 +155,8 @@ def _search(site: _Site, warnings: list[str], progress: Progress):
     if safe.lasso is not None and (safe.verified or center):
         return FEASIBLE, safe, safe, finest, False
     ws = site.bare
-    if not any(o.relaxable and o.radius < o.safety_radius for o in ws.obstacles):
+    if (not any(o.relaxable and o.radius < o.safety_radius for o in ws.obstacles)
+            or continuous_blocker(site.planned, site.spec, True, site.targets)):
         return INFEASIBLE, safe, safe, finest, hopeful
     relaxed, relaxed_finest, relaxed_hopeful = _solve(site, True, progress)
     if relaxed.lasso is not None and (relaxed.verified or center):
@@ -185,8 +195,8 @@ def _closer_than(site: _Site, attempt: Attempt, metres: float) -> list[str]:
 def _inflation_note(site: _Site, progress: Progress) -> str | None:
     """Say so when the mission is feasible with bare safety radii and only the inflation
     stops it, naming the obstacles the bare plan passes closer to than the inflation."""
-    if site.inflate <= 0:
-        return None
+    if site.inflate <= 0 or continuous_blocker(site.bare, site.spec, False, site.targets):
+        return None  # a site blocked with bare radii has no bare plan either
     bare = replace(site, planned=site.bare, inflate=0.0)
     attempt = _attempt(bare, site.bare, False, progress)
     if not attempt.verified:
@@ -207,6 +217,9 @@ def _infeasible_reason(site: _Site, chosen: Attempt, safe: Attempt, finest: floa
     the cells' centres at the finest resolution tried when refinement ran out, else as
     favourably as the cells allow), or that a finer grid may find one."""
     ws = site.planned
+    blocker = continuous_blocker(ws, site.spec, True, site.targets)
+    if blocker is not None:
+        return blocker
     if hopeful:
         ws = replace(ws, resolution=finest, labels="center")
         physical = build_grid(ws, relaxed=True)
@@ -245,6 +258,20 @@ def _reason(site: _Site, classification: str, chosen: Attempt, safe: Attempt,
                       f"needs; widen grid.mask.buffer ({reason})")
     note = _inflation_note(site, progress)
     return reason if note is None else f"{reason}; {note}"
+
+
+def _verdict(site: _Site, found: tuple, warned: bool, progress: Progress,
+             tube: float) -> tuple[str, str]:
+    """Return the class and reason of what :func:`_search` ``found``: infeasible when a
+    corridor the formula holds is narrower than the noise ``tube`` (the class follows from
+    the tube: such a corridor is never flown safely), else the search's class."""
+    classification, chosen, safe, finest, hopeful = found
+    narrow = (narrow_corridor(site.bare, site.spec, tube)
+              if classification != INFEASIBLE else None)
+    if narrow is not None:
+        return INFEASIBLE, narrow
+    return classification, _reason(site, classification, chosen, safe, finest, hopeful,
+                                   warned, progress)
 
 
 def plan(
@@ -298,15 +325,15 @@ def plan(
                  polarity, float(alpha), inflate, max_memory, targets)
     classification, chosen, safe, finest, hopeful = _search(site, warnings, progress)
     t_search = time.perf_counter() - t2
+    rho = robustness.rho(ws, noise_scale)
+    classification, reason = _verdict(site, (classification, chosen, safe, finest, hopeful),
+                                      bool(warnings), progress, rho / ws.controller.alpha)
     relaxed = classification == POSSIBLY_FEASIBLE
-    reason = _reason(site, classification, chosen, safe, finest, hopeful, bool(warnings),
-                     progress)
     lasso = chosen.lasso if classification != INFEASIBLE else None
     verification = chosen.verification if lasso is not None else None
     if verification is not None and not verification.ok and ws.labels != "center":
         warnings.append(f"the plan does not verify in continuous space: {verification.message()}")
     classification, reason, soft_json = soft_verdict(classification, reason, selection)
-    rho = robustness.rho(ws, noise_scale)
     return PlanResult(
         classification=classification, reason=reason, warnings=tuple(warnings),
         formula=str(spec.formula), alpha=float(alpha), relaxed=relaxed,
