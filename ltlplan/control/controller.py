@@ -248,8 +248,8 @@ def _turn_angles(xy: np.ndarray) -> np.ndarray:
     return phi
 
 
-def path_arrays(points: np.ndarray, vehicle: Vehicle, carrot: float, lap: float = -1.0
-                ) -> PathArrays:
+def path_arrays(points: np.ndarray, vehicle: Vehicle, carrot: float, lap: float = -1.0,
+                stop_at: tuple[int, ...] = ()) -> PathArrays:
     """Return the path ``points`` (N, 2; no two consecutive equal) as the follower takes it,
     with its speed profile for ``vehicle`` and the follower's ``carrot``.
 
@@ -257,7 +257,8 @@ def path_arrays(points: np.ndarray, vehicle: Vehicle, carrot: float, lap: float 
     where pure pursuit turns) to the speed at which the corner's curvature, 2 sin(phi/2)
     over the shortest of its legs and the carrot, takes ``TURN_SHARE`` of omega_max; to
     ``CREEP`` at corners sharper than ``STOP_ANGLE`` and at the end; then braked toward each
-    of these at ``BRAKE_SHARE`` a_max. ``lap`` is the arc length that opens the last lap.
+    of these at ``BRAKE_SHARE`` a_max. ``lap`` is the arc length that opens the last lap;
+    the vertices ``stop_at`` are stops whatever their angle (corners not to be cut).
 
     >>> from ltlplan.workspace import Vehicle
     >>> p = path_arrays(np.array([[0.0, 0.0], [4.0, 0.0], [4.0, -4.0]]), Vehicle(), 0.8)
@@ -276,6 +277,7 @@ def path_arrays(points: np.ndarray, vehicle: Vehicle, carrot: float, lap: float 
     step = length / (n - 1) if length > 0 else 1.0
     cap = np.full(n, float(vehicle.v_cruise))
     stop = phi > STOP_ANGLE
+    stop[[k for k in stop_at if 0 < k < len(xy) - 1]] = True
     for j in np.flatnonzero(phi > 1e-9):
         if stop[j]:
             speed, reach = 0.0, 0.0

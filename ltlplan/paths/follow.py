@@ -28,10 +28,10 @@ from shapely.ops import substring
 from ltlplan import robustness
 from ltlplan.geometry import Corridor, labels_at
 from ltlplan.paths.lasso import LassoPath, Planned, dedupe
-from ltlplan.paths.verify import Verification, margin_entries, verify_lasso
+from ltlplan.paths.verify import Verification, letter_runs, margin_entries, verify_lasso
 from ltlplan.workspace import Workspace
 
-__all__ = ["TrackedPath", "margin_depths", "tracked_path"]
+__all__ = ["TrackedPath", "cut_corners", "margin_depths", "path_goals", "tracked_path"]
 
 Point2 = tuple[float, float]
 
@@ -57,6 +57,12 @@ class TrackedPath:
     suffix: tuple[Point2, ...] = ()
     smoothed: bool = False
     verified: bool | None = None
+    #: the vertices (indices into ``points``) the vehicle stops and turns at although they
+    #: are not sharper than a right angle: corners left sharp that the follower's carrot
+    #: would cut across a region's edge
+    stops: tuple[int, ...] = ()
+    #: the regions the path enters at least the tube (the inflation) deep, in order
+    goals: tuple[frozenset[str], ...] = ()
 
     @property
     def length(self) -> float:
@@ -74,7 +80,64 @@ def _build(ws: Workspace, lasso: LassoPath, relaxed: bool, smoothed: bool,
     s = _arc_lengths(pts)
     labels = tuple(lasso.labels(ws, relaxed))
     return TrackedPath(pts, s, labels, None if lap is None else float(s[lap]), lasso.laps,
-                       lasso.prefix, lasso.cycle, smoothed, verified)
+                       lasso.prefix, lasso.cycle, smoothed, verified, cut_corners(pts),
+                       path_goals(ws, pts, robustness.inflation(ws)))
+
+
+def path_goals(ws: Workspace, points, depth: float = 0.0, step: float = 0.05
+               ) -> tuple[frozenset[str], ...]:
+    """Return the regions the polyline ``points`` enters at least ``depth`` deep, in the
+    order it gains them (read every ``step`` metres): what a flight along it within a tube
+    of that radius enters for sure. An entry shallower than the tube is no goal: a flight
+    may pass beside it, and the formula's own check judges whether it mattered.
+
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> ws = workspace_from_dict({"bounds": {"x": [0, 6], "y": [0, 2]},
+    ...     "grid": {"resolution": 1}, "start": {"x": 0, "y": 0},
+    ...     "regions": [{"name": "a", "rect": {"min": [1, 0], "max": [2, 2]}},
+    ...                 {"name": "b", "rect": {"min": [3, 0.9], "max": [4, 2]}}]})
+    >>> path_goals(ws, [(0, 1), (5, 1)]), path_goals(ws, [(0, 1), (5, 1)], depth=0.2)
+    ((frozenset({'a'}), frozenset({'b'})), (frozenset({'a'}),))
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    legs = np.hypot(*np.diff(pts, axis=0).T)
+    dense = [pts[:1]]
+    for a, b, n in zip(pts[:-1], pts[1:], np.ceil(legs / step).astype(int), strict=True):
+        dense.append(a + np.linspace(0.0, 1.0, max(n, 1) + 1)[1:, None] * (b - a))
+    x, y = np.vstack(dense).T
+    names = [r.name for r in ws.regions]
+    inside = np.column_stack([
+        shapely.contains_xy(shapely.buffer(r.shape.geometry, -depth), x, y) if depth > 0
+        else shapely.intersects_xy(r.shape.geometry, x, y) for r in ws.regions]
+    ) if names else np.zeros((len(x), 0), dtype=bool)
+    goals, previous = [], frozenset()
+    for k in np.flatnonzero(np.r_[True, np.any(np.diff(inside, axis=0), axis=1)]):
+        here = frozenset(n for n, hit in zip(names, inside[k], strict=True) if hit)
+        if here - previous:
+            goals.append(frozenset(here - previous))
+        previous = here
+    return tuple(goals)
+
+
+def cut_corners(points) -> tuple[int, ...]:
+    """Return the interior vertices of the polyline ``points`` that turn by more than
+    ``MIN_STOP`` and at most ``MAX_ROUND``: corners the path was not rounded at (its arcs
+    turn by ``ARC_STEP`` a vertex) because an arc there would change the word or the
+    clearance, or find no room. Cutting them is what the rounding was refused for, so they
+    are stops (sharper corners are stops anyway); the follower cuts gentler ones.
+
+    >>> cut_corners([(0, 0), (3, 0), (3, 3), (4, 4), (0, 4)])  # 90, 45 and 135 degrees
+    (1,)
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 3:
+        return ()
+    d1, d2 = pts[1:-1] - pts[:-2], pts[2:] - pts[1:-1]
+    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    phi = np.abs(np.arctan2(cross, (d1 * d2).sum(axis=1)))
+    used = (np.hypot(*d1.T) > 0) & (np.hypot(*d2.T) > 0)
+    return tuple(int(k) + 1 for k in np.flatnonzero(used & (phi > MIN_STOP)
+                                                     & (phi <= MAX_ROUND + 1e-6)))
 
 
 #: Corners turning more than this (radians) are not rounded: the vehicle stops and turns
@@ -84,6 +147,13 @@ MAX_ROUND = math.radians(90.0)
 MIN_RADIUS_SHARE = 0.5
 #: Angular step of the rounding arcs (radians).
 ARC_STEP = math.radians(7.5)
+#: Corners turning by this much or less (radians; an 8-connected grid's diagonal step)
+#: are cut by the follower; sharper ones the path leaves unrounded are stops.
+MIN_STOP = math.radians(45.0) + 1e-6
+#: How much deeper than the tube a fold (a turn back inside a corridor) lies in the stretch
+#: of the corridor's middle that holds the regions the plan visits there (metres): the
+#: follower passes a stop within 5 cm of it, and the turn in place moves the body a little.
+FOLD_SLACK = 0.1
 
 
 def _corridors(ws: Workspace) -> list:
@@ -100,43 +170,96 @@ def _corridors(ws: Workspace) -> list:
     return [r for r in cs if not any(part_of(r, o) for o in cs if o is not r)]
 
 
-def _turns(u: Sequence[float], min_turn: float) -> list[float]:
+def _turns(u: Sequence[float], min_turn: float) -> list[tuple[float, int]]:
     """The arc parameters where a walk along ``u`` turns back (by more than ``min_turn``),
-    with its first and last: the monotone pieces to fly along a midline."""
-    keys = [u[0]]
+    with its first and last, each with the index of the point it comes from: the monotone
+    pieces to fly along a midline.
+
+    >>> _turns([0.0, 1.0, 2.0, 1.0, 0.5], 0.5)
+    [(0.0, 0), (2.0, 2), (0.5, 4)]
+    """
+    keys = [(u[0], 0)]
     direction = 0.0
-    for x in u[1:]:
-        d = x - keys[-1]
+    for i, x in enumerate(u[1:], 1):
+        d = x - keys[-1][0]
         if direction == 0.0:
             if abs(d) > 0.0:
                 direction = math.copysign(1.0, d)
-                keys.append(x)
+                keys.append((x, i))
         elif d * direction >= 0.0:
-            keys[-1] = x
+            keys[-1] = (x, i)
         elif abs(d) > min_turn:
             direction = -direction
-            keys.append(x)
+            keys.append((x, i))
     return keys
 
 
-def _midline_run(region, pts: Sequence[Point2], min_turn: float) -> list[Point2]:
-    """The points of a run of waypoints inside a corridor, moved onto its middle."""
-    line = shapely.LineString(region.shape.midline())
-    u = [line.project(shapely.Point(p)) for p in pts]
-    keys = _turns(u, min_turn)
-    out: list[Point2] = []
-    for a, b in itertools.pairwise(keys):
-        out.extend(tuple(map(float, q)) for q in shapely.get_coordinates(substring(line, a, b)))
-    if len(keys) == 1:
-        out.append(tuple(map(float, shapely.get_coordinates(line.interpolate(keys[0]))[0])))
-    return dedupe(out)[0]
+@dataclass(frozen=True)
+class _Midline:
+    """How runs inside corridors are moved onto their middles: the site, its labels
+    (physical radii when ``relaxed``) and how deep a fold must lie in its stretch."""
+
+    ws: Workspace
+    relaxed: bool
+    depth: float
+
+    def stretches(self, line) -> list[tuple[float, float, frozenset[str]]]:
+        """The midline ``line`` cut where its regions change: (from, to, regions) in arc
+        length, touches left out."""
+        names = {r.name for r in self.ws.regions}
+        out, at = [], 0.0
+        for letter, metres in letter_runs(self.ws, shapely.get_coordinates(line),
+                                          relaxed=self.relaxed):
+            if metres > 0.0:
+                out.append((at, at + metres, frozenset(letter) & names))
+            at += metres
+        return out
+
+    def deepened(self, keys: list[tuple[float, int]], wants: list[frozenset[str]], line
+                 ) -> list[float]:
+        """The keys with every fold (a turn back, not the run's ends) moved into the
+        stretch of the midline carrying the regions the plan holds there (``wants``, per
+        point), the nearest such stretch: at least ``depth`` from both of its ends, or at
+        its middle when it is shorter; a fold that would then no longer turn back stays."""
+        us = [u for u, _ in keys]
+        if len(keys) < 3:
+            return us
+        stretches = self.stretches(line)
+        for k in range(1, len(keys) - 1):
+            u, want = us[k], wants[keys[k][1]]
+            fits = [(lo, hi) for lo, hi, regions in stretches if regions == want]
+            if not fits:
+                continue
+            lo, hi = min(fits, key=lambda f: max(f[0] - u, u - f[1], 0.0))
+            moved = (lo + hi) / 2 if hi - lo < 2 * self.depth else min(
+                max(u, lo + self.depth), hi - self.depth)
+            side = math.copysign(1.0, u - us[k - 1])
+            if (moved - us[k - 1]) * side > 0.0 and (moved - us[k + 1]) * side > 0.0:
+                us[k] = moved
+        return us
+
+    def run(self, region, pts: Sequence[Point2], labels: Sequence[frozenset[str]]
+            ) -> list[Point2]:
+        """The points of a run of waypoints inside a corridor, moved onto its middle."""
+        line = shapely.LineString(region.shape.midline())
+        u = [line.project(shapely.Point(p)) for p in pts]
+        names = {r.name for r in self.ws.regions}
+        keys = self.deepened(_turns(u, self.ws.resolution), [lt & names for lt in labels],
+                             line)
+        out: list[Point2] = []
+        for a, b in itertools.pairwise(keys):
+            out.extend(tuple(map(float, q))
+                       for q in shapely.get_coordinates(substring(line, a, b)))
+        if len(keys) == 1:
+            out.append(tuple(map(float, shapely.get_coordinates(line.interpolate(keys[0]))[0])))
+        return dedupe(out)[0]
 
 
-def _onto_midlines(ws: Workspace, pts: Sequence[Point2], labels: Sequence[frozenset[str]]
+def _onto_midlines(mid: _Midline, pts: Sequence[Point2], labels: Sequence[frozenset[str]]
                    ) -> list[Point2]:
     """``pts`` with every run of two or more consecutive points inside one corridor moved
-    onto that corridor's middle."""
-    corridors = _corridors(ws)
+    onto that corridor's middle (:meth:`_Midline.run`)."""
+    corridors = _corridors(mid.ws)
     out: list[Point2] = []
     i, n = 0, len(pts)
     while i < n:
@@ -147,7 +270,7 @@ def _onto_midlines(ws: Workspace, pts: Sequence[Point2], labels: Sequence[frozen
         if j == i:
             out.append(pts[i])
         else:
-            out.extend(_midline_run(region, pts[i:j + 1], ws.resolution))
+            out.extend(mid.run(region, pts[i:j + 1], labels[i:j + 1]))
         i = j + 1
     return dedupe(out)[0]
 
@@ -240,9 +363,10 @@ def _smoothed(ws: Workspace, lasso: LassoPath, labels: dict, relaxed: bool, requ
     if lasso.recurs:
         prefix, suffix = _loop_form(prefix, suffix, labels, ws)
 
+    mid = _Midline(ws, relaxed, required + FOLD_SLACK)
+
     def moved(pts: list[Point2]) -> list[Point2]:
-        lbl = [labels.get(p, frozenset()) for p in pts]
-        return _onto_midlines(ws, pts, lbl)
+        return _onto_midlines(mid, pts, [labels.get(p, frozenset()) for p in pts])
 
     rounder = _Corners(ws, ws.vehicle.v_cruise / ws.vehicle.omega_max, relaxed, required)
     if lasso.recurs:

@@ -45,39 +45,24 @@ class FlightPlan:
     itself (None: the polyline from the start through ``targets``)."""
 
     targets: np.ndarray  # (T, 2)
-    goals: tuple[frozenset[str], ...]  # region APs gained along the plan, in order
+    goals: tuple[frozenset[str], ...]  # region APs gained along the path, in order
     last_lap_start: int | None  # index of the vertex that opens the last lap
     path: TrackedPath | None = None
-
-
-def _goals(ws: Workspace, waypoints) -> list[frozenset[str]]:
-    """The regions gained along the waypoints, in order."""
-    names = {r.name for r in ws.regions}
-    goals = []
-    previous: set[str] | None = None
-    for w in waypoints:
-        here = set(w.labels) & names
-        gained = frozenset(here - previous) if previous is not None else frozenset()
-        if gained:
-            goals.append(gained)
-        previous = here
-    return goals
 
 
 def flight_plan(ws: Workspace, result: PlanResult | Replan, laps: int = 1) -> FlightPlan:
     """Return what the closed loop flies for a plan or a replan: the tracked path (the
     prefix, then the suffix ``laps`` times when it is a recurrent loop, closed back to its
     first point; see :func:`ltlplan.paths.follow.tracked_path`) and the goals along it: the
-    regions the plan's labels gain, in order (over the prefix and ``laps`` laps)."""
+    regions its exact word gains, in order (over the prefix and ``laps`` laps)."""
     if result.classification == INFEASIBLE or not result.waypoints:
         path = tracked_path(ws, None, laps)
         return FlightPlan(path.points, (), None, path=path)
     path = tracked_path(ws, result, laps)
-    sequence = [result.waypoints[i] for i in result.path.order(laps)]
     lap = None
     if path.lap_start is not None:
         lap = int(np.searchsorted(path.s, path.lap_start))
-    return FlightPlan(path.points, tuple(_goals(ws, sequence)), lap, path=path)
+    return FlightPlan(path.points, path.goals, lap, path=path)
 
 
 @dataclass(frozen=True)
@@ -110,14 +95,15 @@ class Rollouts:
 
 def flight_path(ws: Workspace, law: ControlLaw, fp: FlightPlan) -> PathArrays:
     """Return the :class:`~ltlplan.control.records.PathArrays` the loop tracks for ``fp``."""
+    stops: tuple[int, ...] = ()
     if fp.path is not None:
-        points, lap = fp.path.points, fp.path.lap_start
+        points, lap, stops = fp.path.points, fp.path.lap_start, fp.path.stops
     else:
         points = np.vstack([np.asarray(ws.start[:2], dtype=float)[None],
                             np.asarray(fp.targets, dtype=float).reshape(-1, 2)])
         keep = np.r_[True, np.any(np.diff(points, axis=0) != 0, axis=1)]
         points, lap = points[keep], None
-    return path_arrays(points, law.vehicle, law.carrot, -1.0 if lap is None else lap)
+    return path_arrays(points, law.vehicle, law.carrot, -1.0 if lap is None else lap, stops)
 
 
 @dataclass(frozen=True)
