@@ -648,6 +648,9 @@ def law(k, c, s, qx, qy, tx, ty, px, py, p, obst, sc, req):
 
 #: A carrot closer than this to the body gives no direction: the follower stops turning.
 MIN_CARROT = 1e-6
+#: Past a stop, the follower turns in place until its heading is this close to the
+#: carrot's bearing (cosine of 10 degrees).
+ALIGN_COS = math.cos(math.radians(10.0))
 
 
 @njit(**_HOT)
@@ -712,7 +715,8 @@ def follow(X, Y, c, s, sp, seg, stop_s, passed_s, v_prev, stop, path, p, dt):
     corner too sharp to cut, ``stop_s``): curvature 2 sin(a) / |carrot - body| at the
     profile's speed, slowed by cos(a) (a the heading error) and so that the curvature takes
     at most ``turn_share`` of omega_max; a carrot sideways or behind adds a turn toward it
-    (in place when behind). ``stop`` asks to stop. The speed never reverses and changes by
+    (in place when behind, or when more than 10 degrees off within a carrot past a stop).
+    ``stop`` asks to stop. The speed never reverses and changes by
     at most a_max dt from ``v_prev``.
     """
     v_des = 0.0
@@ -726,7 +730,10 @@ def follow(X, Y, c, s, sp, seg, stop_s, passed_s, v_prev, stop, path, p, dt):
             sa = (c * dy - s * dx) / ld
             ca = (c * dx + s * dy) / ld
             kappa = 2.0 * sa / ld
-            ahead = max(ca, 0.0)
+            # within a carrot past a stop, turn in place until facing the carrot: pure
+            # pursuit from across the path would swing out by up to half the carrot
+            ahead = 0.0 if 0.0 < passed_s and sp < passed_s + p.carrot and ca < ALIGN_COS \
+                else max(ca, 0.0)
             v_des = profile_at(path.prof, path.step, max(sp, passed_s)) * ahead
             cap = p.turn_share * p.omega_max
             if v_des * abs(kappa) > cap:

@@ -158,6 +158,8 @@ def fly_rollout(k, s_end, nbase, loop, sc):
                     seg, sp, cross = path_locate(X, Y, pxy, ps, seg, stops[ns], 0.0)
                 ns += 1
                 close = False
+                # the turn in place there makes no progress: no stall until it had time
+                ss = min(ss, -int(math.pi / (lp.omega_max * dt)))
             if ra < 0 and (sp >= end_s or (close and ns == n_stops - 1)):
                 ra = s
             if lp_ < 0 and 0.0 <= path.lap <= sp:
