@@ -335,14 +335,17 @@ MAX_TRIED = 64
 
 def rescuing_change(formula, letters: Sequence[Sequence[str]], cycle_start: int | None,
                     aps: Sequence[str], regions: set[str]) -> tuple[str, str, int] | None:
-    """Return a change of the flown word whose undoing makes the formula accept it:
+    """Return the least change of the flown word whose undoing makes the formula accept it:
     ``("left_region", region, sample)`` for departures from a region, ``("violated", ap,
     sample)`` for entries, ``sample`` the first of them undone; None when none does.
 
-    First, per AP, every excursion the flight came back from is undone at once (out of a
-    region and back in; into an AP and back out): a noisy flight slipping over a region's
-    edge, several times; the earliest such AP is blamed. Then single changes, the shortest
-    excursions first (a departure kept undone until the flight came back, or to the end).
+    The changes tried are the excursions (out of a region and back in, or to the end; into
+    an AP and back out), one at a time, and per AP all those the flight came back from at
+    once (a noisy flight slipping over a region's edge, several times), the fewest samples
+    undone first (ties: the earliest); the excursions of an AP whose all-at-once undoing
+    failed are not tried again one by one. So the blame falls where the labels show the
+    flight breaking the formula, not on a long absence that, undone, would mask it: a
+    corridor left on the way back to its start, not its end cap left long before.
 
     This explains a word rejected without a bad prefix, e.g. ``F (a & (b U c))`` flown once,
     leaving ``b`` before ``c``: another attempt could still have satisfied it.
@@ -363,16 +366,24 @@ def rescuing_change(formula, letters: Sequence[Sequence[str]], cycle_start: int 
                 (patched[k].discard if name == VIOLATED else patched[k].add)(ap)
         return satisfies(formula, [tuple(sorted(lt)) for lt in patched], cycle_start, aps)
 
-    by_ap = [(spans[0][0], name, ap, spans) for (name, ap), all_spans in excursions.items()
-             if (spans := [(i, j) for i, j in all_spans if j < len(sets)])]
-    for i, name, ap, spans in sorted(by_ap):
+    tries = [(j - i, i, False, name, ap, ((i, j),))
+             for (name, ap), spans in excursions.items() for i, j in spans]
+    for (name, ap), spans in excursions.items():
+        back = tuple((i, j) for i, j in spans if j < len(sets))
+        if len(back) > 1:
+            tries.append((sum(j - i for i, j in back), back[0][0], True, name, ap, back))
+    failed: set[tuple[str, str]] = set()
+    count = 0
+    for _, i, whole, name, ap, spans in sorted(tries):
+        if (name, ap) in failed:
+            continue
+        if count == MAX_TRIED:
+            break
+        count += 1
         if rescued(name, ap, spans):
             return name, ap, i
-    single = sorted((j - i, i, name, ap, j) for (name, ap), spans in excursions.items()
-                    for i, j in spans)
-    for _, i, name, ap, j in single[:MAX_TRIED]:
-        if rescued(name, ap, [(i, j)]):
-            return name, ap, i
+        if whole:
+            failed.add((name, ap))
     return None
 
 
