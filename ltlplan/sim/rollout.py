@@ -312,7 +312,12 @@ def fly_rollout(k, s_end, nbase, loop, sc):
         seg, sp, ns, ra, lap_at = st.seg[k], st.sp[k], st.stop[k], st.reached[k], st.lap[k]
         cross = 0.0
         if not hold:
+            passed = ns
             seg, sp, cross, ns, ra, lap_at = _progress(X, Y, s, seg, sp, ns, ra, lap_at, loop)
+            if ns > passed:
+                # the turn in place at a stop makes no progress: no stall until it had time
+                st.since[k] = min(st.since[k],
+                                  -int(math.pi / (loop.law.omega_max * loop.params.dt)))
         new_sense = _sense(k, s, qx, qy, loop, sc)
         stalled, ss, pl, pdx, pdy, ppx, ppy = _perturbation(k, s, seg, sp, ns, ra, qx, qy,
                                                             loop, sc)
