@@ -151,9 +151,8 @@ def cpff(c, s, qx, qy, tx, ty, px, py, p, obst, sc):
 
 @njit(inline="always", **_HOT)
 def _blend(hs, K, p):
-    """The share lambda of the filtered input: 0 beyond the activation distance of every
-    safety barrier, 1 within it (a linear ramp over one more activation distance if
-    ``p.smooth``)."""
+    """The share lambda of the filtered input: 1 when the nearest safety barrier is within
+    the activation distance a, else 0; with ``p.smooth`` a ramp from 1 at a to 0 at 2 a."""
     h_min = hs[0]
     for j in range(1, K):
         h_min = min(h_min, hs[j])
