@@ -362,6 +362,11 @@ def _smoothed(ws: Workspace, lasso: LassoPath, labels: dict, relaxed: bool, requ
     start, prefix, suffix = lasso.start, list(lasso.prefix), list(lasso.cycle)
     if lasso.recurs:
         prefix, suffix = _loop_form(prefix, suffix, labels, ws)
+        # the loop's new first point, mid-leg, holds what both ends of its leg hold: inside
+        # one corridor it is moved onto the middle with them, not left as a dent
+        ends = (labels.get(suffix[-1], frozenset()), labels.get(suffix[1 % len(suffix)],
+                                                                  frozenset()))
+        labels = {**labels, suffix[0]: ends[0] & ends[1]}
 
     mid = _Midline(ws, relaxed, required + FOLD_SLACK)
 
