@@ -210,3 +210,63 @@ def test_corners_left_sharp_are_stops(seed):
     arrays = path_arrays(pts, Vehicle(), 0.6, stop_at=want)
     s = np.r_[0.0, np.cumsum(np.abs(steps))]
     assert set(np.round(s[list(want)], 9)) <= set(np.round(arrays.stops, 9))
+
+
+# ---------------------------------------------------------------- a goal on a tower's body
+
+
+def insulator(angle: float = 90.0, gap: float = 0.0, radius: float = 0.25):
+    """A goal disc ``gap`` m from a tower's body (0.8 m), inside its 1.8 m safety radius:
+    possibly feasible, flown relaxed."""
+    a, d = math.radians(angle), 0.8 + gap + radius
+    return workspace_from_dict({
+        "bounds": {"x": [0, 20], "y": [0, 20]}, "grid": {"resolution": 0.25},
+        "start": {"x": 2.0, "y": 2.0, "theta": 0.0},
+        "obstacles": [{"name": "tower", "center": [10, 10], "radius": 0.8,
+                       "safety_radius": 1.8}],
+        "regions": [{"name": "insulator", "disc": {
+            "center": [round(10 + d * math.cos(a), 6), round(10 + d * math.sin(a), 6)],
+            "radius": radius}}],
+        "spec": "G !obs & F insulator"}, "insulator")
+
+
+@pytest.mark.parametrize("angle, gap, radius", [(90.0, 0.0, 0.25), (332.0, 0.11, 0.16),
+                                                (44.0, 0.1, 0.18)])
+def test_relaxed_flight_stops_in_a_goal_on_a_towers_body(angle, gap, radius):
+    """The plan ends a few centimetres inside the goal, facing the tower, where the
+    look-ahead point would sit inside the hard barrier (physical radius plus look-ahead): the
+    tracked path ends inside the goal where the vehicle, facing along its last leg, keeps
+    that barrier (shapely), and the flights reach it: noise-free and six noisy runs, all a
+    success, the body in the goal (shapely) at some step."""
+    ws = insulator(angle, gap, radius)
+    res = simulate(ws, runs=6, noise_scale=1.0, seed=2)
+    assert res.classification == "possibly_feasible"
+    path = res.flight.path
+    tower = ws.obstacles[0]
+    end, before = path.points[-1], path.points[-2]
+    heading = (end - before) / np.hypot(*(end - before))
+    q = shapely.Point(end + ws.vehicle.lookahead * heading)
+    assert shapely.distance(tower.geometry, q) >= tower.radius + ws.vehicle.lookahead
+    goal = ws.regions[0].shape.geometry
+    assert goal.covers(shapely.Point(end))
+    clean = simulate(ws, noise_scale=0.0)
+    for r in (clean, res):
+        for k, m in enumerate(r.metrics):
+            xy = r.rollouts.states[:int(r.rollouts.steps[k]), k, :2]
+            assert m.outcome == "success", (k, m.outcome, m.outcome_detail)
+            assert shapely.covers(goal, shapely.points(xy)).any(), k
+
+
+def test_a_goal_never_entered_is_named_though_too_small_for_the_plans_goals():
+    """A goal disc narrower than the tube is no goal of the flight plan (no path point lies
+    a tube deep in it); a flight that stops short of it is still ``missed_goal`` naming it,
+    its closest approach recomputed with shapely."""
+    ws = workspace_from_dict({"bounds": {"x": [0, 10], "y": [0, 4]}, "grid": {"resolution": 0.5},
+                              "start": {"x": 1, "y": 2},
+                              "regions": [{"name": "g", "disc": {"center": [8, 2],
+                                                                 "radius": 0.15}}]}, "small")
+    t, xy = fly_line([(1, 2), (7.5, 2)])
+    out = run_outcome(ws, "F g", [], t, xy, t_done=float(t[-1]))
+    d = shapely.distance(ws.regions[0].shape.geometry, shapely.points(xy))
+    assert out.name == "missed_goal" and out.detail["goal"] == ["g"]
+    assert out.detail["closest"] == pytest.approx(d.min())

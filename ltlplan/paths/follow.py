@@ -150,6 +150,11 @@ ARC_STEP = math.radians(7.5)
 #: Corners turning by this much or less (radians; an 8-connected grid's diagonal step)
 #: are cut by the follower; sharper ones the path leaves unrounded are stops.
 MIN_STOP = math.radians(45.0) + 1e-6
+#: Beyond the tube, how far the look-ahead point is kept from an obstacle where the vehicle
+#: stops at a path's end or turns in place before it (metres), the widest that fits first:
+#: the stop is reached within a few centimetres, under noise, and the barriers of the
+#: physical radii hold a larger margin than the tube's (risk_hard).
+LANDING_MARGINS = (0.1, 0.05, 0.02)
 #: How much deeper than the tube a fold (a turn back inside a corridor) lies in the stretch
 #: of the corridor's middle that holds the regions the plan visits there (metres): the
 #: follower passes a stop within 5 cm of it, and the turn in place moves the body a little.
@@ -388,6 +393,152 @@ def _smoothed(ws: Workspace, lasso: LassoPath, labels: dict, relaxed: bool, requ
     return replace(lasso, prefix=tuple(head[1:-1]), cycle=tuple(head[-1:]))
 
 
+class _Landing:
+    """Where the vehicle can stop and turn near obstacles. Its barriers hold the look-ahead
+    point q = p + lookahead * heading at the radius in force plus the tube from each core,
+    so a body stopped facing an obstacle keeps a look-ahead more than the plan's clearance,
+    and one turning in place a look-ahead more again (q sweeps a circle round it)."""
+
+    def __init__(self, ws: Workspace, relaxed: bool, tube: float, margin: float) -> None:
+        self.ws, self.look = ws, ws.vehicle.lookahead
+        self.need = [ob.keep_out(relaxed) + tube + margin for ob in ws.obstacles]
+
+    def room(self, a, b=None) -> float:
+        """The least clearance of the segment a-b (the point a) beyond what q needs."""
+        geom = shapely.Point(a) if b is None else shapely.LineString([a, b])
+        return min(float(shapely.distance(ob.geometry, geom)) - need
+                   for ob, need in zip(self.ws.obstacles, self.need, strict=True))
+
+    def approach(self, turn_at: np.ndarray, end: np.ndarray, heading: np.ndarray
+                 ) -> np.ndarray | None:
+        """The point from which the vehicle, turned in place there, reaches ``end`` along
+        ``heading`` with q (a look-ahead ahead of the body) clear all the way, from
+        ``turn_at`` on (the nearest such point first), or None."""
+        xmin, ymin, xmax, ymax = self.ws.bounds
+        reach = max(self.ws.vehicle.v_cruise / self.ws.vehicle.omega_max, 2 * self.look)
+        for length in reach * np.arange(1.0, 5.0):
+            a = end - length * heading
+            if not (xmin <= a[0] <= xmax and ymin <= a[1] <= ymax):
+                continue
+            d = a - turn_at
+            on = d / max(float(np.hypot(*d)), 1e-12)
+            ahead, leg = self.look * heading, self.look * on
+            if (self.room(a) >= self.look and self.room(a + ahead, end + ahead) >= 0
+                    and self.room(turn_at + leg, a + leg) >= 0):
+                return a
+        return None
+
+    def spare(self, points: np.ndarray) -> np.ndarray:
+        """Per point (n, 2), how much further q is from every obstacle than it needs when
+        the body stops there facing along the obstacle (its best heading)."""
+        pts = shapely.points(points)
+        return np.min([np.hypot(shapely.distance(ob.geometry, pts), self.look) - need
+                       for ob, need in zip(self.ws.obstacles, self.need, strict=True)], axis=0)
+
+    def deeper_end(self, lasso: LassoPath, relaxed: bool, want: float) -> LassoPath | None:
+        """The reach-and-stay ``lasso`` with its end moved, within the regions it ends in
+        (the same labels), to where the least of its depth in them (up to ``want``) and its
+        spare clearance is largest, the nearest such point: a plan's end is often a
+        centimetre inside its goal, beside the obstacle the goal hugs; None when that
+        gains nothing."""
+        if lasso.recurs or lasso.start is None:
+            return None
+        end = lasso.cycle[0]
+        here = labels_at(self.ws.obstacles, self.ws.regions, [end], relaxed)[0]
+        shapes = [r.shape.geometry for r in self.ws.regions if r.name in here]
+        if not shapes:
+            return None
+        area = shapely.intersection_all(shapes)
+        step = min(self.ws.resolution / 4, want / 4)
+        offs = np.arange(-2 * want, 2 * want + step / 2, step)
+        e = np.asarray(end, dtype=float)
+        # the line of the last leg first (a corridor's middle stays its middle), then a grid
+        before = [np.asarray(p, dtype=float) for p in (lasso.start, *lasso.prefix) if p != end]
+        u = e - before[-1] if before else np.zeros(2)
+        u = u / max(float(np.hypot(*u)), 1e-12)
+        fine = np.arange(-2 * want, 2 * want + step / 8, step / 4)
+        grid = np.vstack([e + fine[:, None] * u,
+                          e + np.stack(np.meshgrid(offs, offs), -1).reshape(-1, 2)])
+        inside = shapely.contains_xy(area, grid[:, 0], grid[:, 1])
+        cand = np.vstack([e[None], grid[inside]])
+        same = np.array([lt == here for lt in labels_at(self.ws.obstacles, self.ws.regions,
+                                                         cand, relaxed)])
+        depth = np.minimum(shapely.distance(area.boundary, shapely.points(cand)), want)
+        spare = self.spare(cand) if self.ws.obstacles else np.full(len(cand), want)
+        score = np.where(same, np.minimum(depth, np.minimum(spare, want)), -np.inf)
+        gap = np.hypot(*(cand - e).T)
+        best = int(np.lexsort((gap, -np.round(score, 9)))[0])
+        if best == 0 or score[best] <= score[0] + 1e-3:
+            return None
+        new = tuple(map(float, cand[best]))
+        prefix = tuple(p for p in lasso.prefix if p != end)
+        return replace(lasso, prefix=prefix, cycle=(new,))
+
+    def stops_at_end(self, lasso: LassoPath) -> bool:
+        """True when the vehicle can stop at the end of the reach-and-stay ``lasso`` as it
+        comes (or the lasso is no such path)."""
+        if lasso.recurs or not self.ws.obstacles or lasso.start is None:
+            return True
+        end = np.asarray(lasso.cycle[0], dtype=float)
+        before = [np.asarray(p, dtype=float) for p in (lasso.start, *lasso.prefix)]
+        before = [v for v in before if not np.array_equal(v, end)]
+        if not before:
+            return True
+        last = end - before[-1]
+        return self.room(end + self.look * last / float(np.hypot(*last))) >= 0
+
+    def path(self, lasso: LassoPath) -> LassoPath | None:
+        """The reach-and-stay ``lasso`` with its last approach replaced, when the vehicle
+        cannot stop at its end as it comes: from the last vertex where it can turn in place,
+        to a point it can turn in place at, then straight to the end along the heading
+        nearest the old one at which q stays clear; None when no change is needed or
+        none is found."""
+        if self.stops_at_end(lasso):
+            return None
+        end = np.asarray(lasso.cycle[0], dtype=float)
+        verts = [np.asarray(p, dtype=float) for p in (lasso.start, *lasso.prefix)]
+        verts = [v for v in verts if not np.array_equal(v, end)]
+        last = end - verts[-1]
+        u = last / float(np.hypot(*last))
+        turnable = [k for k, v in enumerate(verts) if self.room(v) >= self.look]
+        if not turnable:
+            return None
+        j = turnable[-1]
+        for dev in np.radians(np.arange(15.0, 91.0, 15.0)):
+            for sign in (1.0, -1.0):
+                c, s = math.cos(sign * dev), math.sin(sign * dev)
+                heading = np.array([c * u[0] - s * u[1], s * u[0] + c * u[1]])
+                a = self.approach(verts[j], end, heading)
+                if a is not None:
+                    head = tuple(tuple(map(float, v)) for v in verts[1:j + 1])
+                    return replace(lasso, prefix=(*head, tuple(map(float, a))))
+        return None
+
+
+def _landed(ws: Workspace, lasso: LassoPath, relaxed: bool, tube: float) -> LassoPath | None:
+    """The reach-and-stay ``lasso``, when the vehicle cannot stop at its end as it comes
+    (with the widest of ``LANDING_MARGINS``), with that end deeper in its goal and further
+    from the obstacles (:meth:`_Landing.deeper_end`) and its approach replaced
+    (:meth:`_Landing.path`, with the widest margin that needs no change or finds one);
+    None: the path's own."""
+    if any(r.moving for r in ws.regions):
+        return None  # a moving target's meeting place is the flight's to choose (issue 14)
+    widest = _Landing(ws, relaxed, tube, LANDING_MARGINS[0])
+    if widest.stops_at_end(lasso):
+        return None
+    deeper = _Landing(ws, relaxed, tube, LANDING_MARGINS[1]).deeper_end(
+        lasso, relaxed, tube + FOLD_SLACK)
+    lasso = deeper or lasso
+    for margin in LANDING_MARGINS:
+        landing = _Landing(ws, relaxed, tube, margin)
+        if landing.stops_at_end(lasso):
+            return deeper
+        landed = landing.path(lasso)
+        if landed is not None:
+            return landed
+    return deeper
+
+
 def _verify(ws: Workspace, formula, lasso: LassoPath, required: float, relaxed: bool
             ) -> Verification:
     return verify_lasso(ws, formula, lasso.start, lasso.prefix, lasso.cycle,
@@ -434,14 +585,20 @@ def tracked_path(ws: Workspace, result: Planned | None, laps: int = 1, smooth: b
     required = robustness.inflation(ws)
     labels = {(w.x, w.y): frozenset(w.labels) for w in result.waypoints}
     old = _verify(ws, formula, lasso, required, relaxed)
+    chosen = None
     for corners in (True, False):
         moved = _smoothed(ws, lasso, labels, relaxed, required, corners)
-        if moved == lasso:
-            continue
-        new = _verify(ws, formula, moved, required, relaxed)
-        if _as_good(new, old, required):
-            return _build(ws, moved, relaxed, True, True)
-    return replace(plain, verified=bool(old.ok))
+        if moved != lasso and _as_good(_verify(ws, formula, moved, required, relaxed), old,
+                                       required):
+            chosen = moved
+            break
+    landed = _landed(ws, chosen or lasso, relaxed, required)
+    if landed is not None and _as_good(_verify(ws, formula, landed, required, relaxed), old,
+                                       required):
+        chosen = landed
+    if chosen is None:
+        return replace(plain, verified=bool(old.ok))
+    return _build(ws, chosen, relaxed, True, True)
 
 
 def margin_depths(ws: Workspace, points) -> dict[str, float]:

@@ -13,7 +13,9 @@ A run's outcome is the first of :data:`OUTCOMES` that applies:
   the flight finished; the run ends there, and every verdict is on the trajectory up to then;
 - ``timeout``: the flight never finished its path;
 - ``missed_goal``: the flight finished, but the body never entered one of the plan's goals
-  (in order); which, and the closest approach;
+  (in order; the regions its tracked path enters a tube deep), or its word is rejected and
+  a region of the formula it never entered would have mended it; which, and the closest
+  approach;
 - ``success``: none of these, and the flown word satisfies the formula. A flown word the
   formula rejects with none of the above to blame is ``violated`` with no AP named.
 
@@ -42,7 +44,7 @@ from ltlplan.spec.automaton import Automaton, buchi
 from ltlplan.workspace import Workspace
 
 __all__ = ["OUTCOMES", "SUCCESS", "Outcome", "bad_prefix", "describe", "run_outcome",
-           "stuck_index"]
+           "stuck_index", "unentered_goal"]
 
 #: The outcomes, in the order in which the first that applies is a run's outcome.
 OUTCOMES: tuple[str, ...] = ("unsafe", "violated", "left_region", "abandoned", "stuck",
@@ -232,6 +234,38 @@ def missed_goal_detail(ws: Workspace, goals: Sequence[frozenset[str]], t: np.nda
     return None
 
 
+def unentered_goal(ws: Workspace, formula, t: np.ndarray, xy: np.ndarray,
+                   letters: Sequence[Sequence[str]], cycle_start: int | None) -> dict | None:
+    """Return the first region of the formula (by name) the flight never entered whose entry
+    at the closest approach (in the last lap, with ``cycle_start``) makes the formula accept
+    the word, as :func:`missed_goal_detail` reports it (``index`` None: no goal of the
+    plan's); None when there is none. A goal too small for the plan's goals (entered less
+    deep than the tube) is still named when the flight missed it.
+
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> ws = workspace_from_dict({"bounds": {"x": [0, 4], "y": [0, 2]},
+    ...     "grid": {"resolution": 0.5}, "start": {"x": 0.5, "y": 1},
+    ...     "regions": [{"name": "g", "disc": {"center": [3, 1], "radius": 0.1}}]})
+    >>> xy = np.c_[np.linspace(0.5, 2.5, 5), np.ones(5)]
+    >>> unentered_goal(ws, "F g", np.arange(5.0), xy, [()] * 5, None)["goal"]
+    ['g']
+    """
+    if isinstance(formula, str):
+        formula = parse_formula(formula)
+    seen = {ap for lt in letters for ap in lt}
+    shapes = {r.name: r.shape.geometry for r in ws.regions}
+    start = cycle_start if cycle_start is not None else 0
+    for name in sorted(set(spot_aps(formula)) & shapes.keys() - seen):
+        d = shapely.distance(shapes[name], shapely.points(xy[start:]))
+        k = start + int(np.argmin(d))
+        patched = [tuple(sorted({*lt, name})) if i == k else tuple(lt)
+                   for i, lt in enumerate(letters)]
+        if satisfies(formula, patched, cycle_start, ws.aps):
+            return {"goal": [name], "index": None, "closest": float(d[k - start]),
+                    "t": float(t[k])}
+    return None
+
+
 # ---------------------------------------------------------------- the outcome
 
 
@@ -318,6 +352,9 @@ def _finish(ws, formula, plan_goals, t, xy, letters, t_done, cycle_start, out) -
         return out(MISSED_GOAL, missed)
     if len(letters) and satisfies(formula, letters, cycle_start, ws.aps):
         return out(SUCCESS, {"t": float(t_done)})
+    unentered = unentered_goal(ws, formula, t, xy, letters, cycle_start)
+    if unentered is not None:
+        return out(MISSED_GOAL, unentered)
     regions = {r.name for r in ws.regions}
     blamed = rescuing_change(formula, letters, cycle_start, ws.aps, regions)
     if blamed is None:
