@@ -3,12 +3,20 @@ start, then the suffix as a closed loop flown ``laps`` times), moved where it ha
 
 Where the plan runs inside an inspection corridor (a :class:`~ltlplan.geometry.Corridor`
 region held over several waypoints, as ``span U span_end`` demands), the stretch is moved
-onto the corridor's middle (its stand-off line), out and back where the plan turns in it;
-then every corner is rounded by an arc of the turn radius v_cruise / omega_max (smaller where
-the legs are short) wherever the arc keeps the corner's labels and clearance. The result is
-verified as a lasso (:func:`ltlplan.paths.verify.verify_lasso`: its exact label word by
-Spot, its clearance) and kept only when it is as good as the plan's own path; otherwise the
-corridor moves alone are tried, then the plan's waypoints as they are.
+onto the corridor's middle (its stand-off line), out and back where the plan turns in it,
+each turn back a tube deep in the stretch it turns in (the plan's may touch an end cap's
+edge); then every corner is rounded by an arc of the turn radius v_cruise / omega_max
+(smaller where the legs are short) wherever the arc keeps the corner's labels and
+clearance. A reach-and-stay end the vehicle could not stop at as it comes (a goal on an
+obstacle's body) is moved within its goal and approached along a heading that keeps the
+barriers' look-ahead point clear. The result is verified as a lasso
+(:func:`ltlplan.paths.verify.verify_lasso`: its exact label word by Spot, its clearance) and
+kept only when it is as good as the plan's own path; otherwise the corridor moves alone are
+tried, then the plan's waypoints as they are.
+
+The flight stops and turns in place at every corner sharper than a right angle and at every
+corner of more than 45 deg left unrounded (:attr:`TrackedPath.stops`): cutting those is what
+the rounding was refused for. Its goals are the regions the path enters a tube deep.
 
 :func:`tracked_path` builds it from a plan's or a replan's path value
 (:class:`~ltlplan.paths.lasso.Planned`); it never asks the planner.
