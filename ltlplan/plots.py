@@ -209,7 +209,7 @@ def save_timeseries(result, path: str | Path, k: int = 0) -> Path:
     """Save h_min, speed (against the cruise speed), omega, cross-track error and lambda of
     rollout ``k`` against time as a PNG."""
     # only here: a module-level import would make ``plan --plot`` load numba and the loop
-    from ltlplan.sim.simulate import clearances
+    from ltlplan.sim.verdict import clearances
 
     rolls = result.rollouts
     n = int(rolls.steps[k])
