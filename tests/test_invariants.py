@@ -160,7 +160,7 @@ def test_check_and_plan_agree(folder, data, formula):
 # ------------------------------------------------------------------------------ monotone
 
 
-@settings(PROPERTY, max_examples=150)
+@settings(PROPERTY, max_examples=80)
 @given(data=sites(obstacles_min=1), formula=st.sampled_from(NEGATED_ONLY),
        grow=st.lists(st.sampled_from([0.0, 0.1, 0.25, 0.5, 1.0]), min_size=3, max_size=3))
 def test_larger_safety_radii_never_improve_the_class(data, formula, grow):

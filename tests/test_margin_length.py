@@ -75,29 +75,30 @@ def test_detour_beats_the_diagonal():
         assert 0 < e["depth"] < ob["safety_radius"] - ob["radius"] and e["length"] > 0
 
 
-@pytest.mark.parametrize("relaxed_only", [True, False])
-def test_relaxed_replan_enters_the_least_margin_as_a_plan_does(relaxed_only):
+def test_relaxed_replan_enters_the_least_margin_as_a_plan_does():
     """A relaxed replan takes a plan's attempt step: margin length first, then cost. From
     the start of LENS, where the cheapest relaxed lasso enters far more margin than the
     least-margin one, the replan has the brute force's least (margin length, cost), the
-    plan's, not the cheapest lasso's."""
+    plan's, not the cheapest lasso's, whether it searches the relaxed product only or both."""
     site = compat(LENS)
     ws = workspace_from_dict(site)
     result = plan(ws)
     assert result.classification == "possibly_feasible"
     pose = (LENS["start"]["x"], LENS["start"]["y"], 0.0)
-    again = replan(replan_site(ws, result), ws.obstacles, pose, [()],
-                   relaxed_only=relaxed_only)
-    assert again.classification == "possibly_feasible" and again.relaxed
-    assert again.verification is not None and again.verification.ok
     margin, cost = brute_lasso(site, LENS["spec"], relaxed=True)
-    assert again.margin_length == pytest.approx(margin, abs=1e-6)
-    assert again.cost == pytest.approx(cost, abs=1e-9)
-    assert (again.margin_length, again.cost) == (pytest.approx(result.margin_length),
-                                                 pytest.approx(result.cost))
-    # the two objectives disagree here: a replan by cost alone would fail the above
+    # the two objectives disagree here: a replan by cost alone would fail the checks below
     short_cost, short_margin = brute_lasso(site, LENS["spec"], relaxed=True, cost_first=True)
-    assert short_cost < again.cost - 0.1 and short_margin > again.margin_length + 1.0
+    assert short_margin > margin + 1.0
+    for relaxed_only in (True, False):
+        again = replan(replan_site(ws, result), ws.obstacles, pose, [()],
+                       relaxed_only=relaxed_only)
+        assert again.classification == "possibly_feasible" and again.relaxed
+        assert again.verification is not None and again.verification.ok
+        assert again.margin_length == pytest.approx(margin, abs=1e-6)
+        assert again.cost == pytest.approx(cost, abs=1e-9)
+        assert (again.margin_length, again.cost) == (pytest.approx(result.margin_length),
+                                                     pytest.approx(result.cost))
+        assert short_cost < again.cost - 0.1 and short_margin > again.margin_length + 1.0
 
 
 def test_defaults_margin_is_the_conservative_labels():

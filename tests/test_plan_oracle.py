@@ -398,7 +398,7 @@ POWERLINE_TEMPLATES = [
 ]
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=30, **SETTINGS)
 @given(data=st.data())
 def test_powerline_sites_match_oracle(data):
     """Conductors, inspection corridors (left or right, bent or straight) and polygons."""

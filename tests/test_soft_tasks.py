@@ -198,6 +198,8 @@ def test_random_sites_cover_both_modes_and_partial():
         seen.add(mode)
         if mode == "safe" and len(kept) < len(soft):
             seen.add("partial")
+        if {"safe", "relaxed", "partial"} <= seen:
+            break
     assert {"safe", "relaxed", "partial"} <= seen
 
 
