@@ -70,37 +70,42 @@ _GROW = 1
 
 
 @njit(**JIT_OPTIONS)
-def _cell_of(u, nq, nx):
-    """Return (cell, q, i, j) of state u, by unsigned division (cheaper than numba's signed
-    floor division, which corrects the sign)."""
+def _cell_of(u, nq, nx, ny):
+    """Return (cell, q, i, j, k) of state u (cell = (k * ny + j) * nx + i: k is the layer,
+    0 on a plane grid), by unsigned division (cheaper than numba's signed floor division,
+    which corrects the sign)."""
     c = np.int64(np.uint64(u) // np.uint64(nq))
-    j = np.int64(np.uint64(c) // np.uint64(nx))
-    return c, u - c * nq, c - j * nx, j
+    r = np.int64(np.uint64(c) // np.uint64(nx))
+    k = np.int64(np.uint64(r) // np.uint64(ny))
+    return c, u - c * nq, c - r * nx, r - k * ny, k
 
 
 @njit(**JIT_OPTIONS)
-def _inner(i, j, margin, nx, ny):
-    """Return whether cell (i, j) is at least ``margin`` (the longest move) from every edge:
-    no move from it leaves the grid."""
-    return margin <= i < nx - margin and margin <= j < ny - margin
+def _inner(i, j, k, margin, nx, ny, nz, zmargin):
+    """Return whether cell (i, j, k) is at least ``margin`` (the longest plane move) from
+    every side and ``zmargin`` (the longest climb) from the lowest and highest layers: no
+    move from it leaves the grid."""
+    return (margin <= i < nx - margin and margin <= j < ny - margin
+            and zmargin <= k < nz - zmargin)
 
 
 @njit(**JIT_OPTIONS)
-def _neighbour(c, i, j, m, sign, inner, nx, ny, mdi, mdj, coffs):
-    """Return the cell that move m leads to from cell c = (i, j) (that it comes from, for
+def _neighbour(c, i, j, k, m, sign, inner, nx, ny, nz, mdi, mdj, mdk, coffs):
+    """Return the cell that move m leads to from cell c = (i, j, k) (that it comes from, for
     ``sign`` = -1), or -1 off the grid; an ``inner`` cell needs no test."""
     if inner:
         return c + sign * coffs[m]
     ii = i + sign * mdi[m]
     jj = j + sign * mdj[m]
-    if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
+    kk = k + sign * mdk[m]
+    if ii < 0 or ii >= nx or jj < 0 or jj >= ny or kk < 0 or kk >= nz:
         return -1
-    return jj * nx + ii
+    return (kk * ny + jj) * nx + ii
 
 
 @njit(**JIT_OPTIONS)
-def _forward_buckets(qk, qv, qs, st, width, hover_stop, nx, ny, nq, labels, nl, fptr, fdst,
-                     mdi, mdj, mw, coffs, margin, room, dist, pred):
+def _forward_buckets(qk, qv, qs, st, width, hover_stop, nx, ny, nz, nq, labels, nl, fptr,
+                     fdst, mdi, mdj, mdk, mw, coffs, margin, zmargin, room, dist, pred):
     """Dijkstra over the forward product into ``dist`` / ``pred`` from the queue's states.
 
     ``st`` = [bucket, live entries, found]: found is the least-distance state whose
@@ -120,13 +125,14 @@ def _forward_buckets(qk, qv, qs, st, width, hover_stop, nx, ny, nq, labels, nl, 
             u = qv[r, qs[r]]
             if d > dist[u]:
                 continue
-            c, q, i, j = _cell_of(u, nq, nx)
+            c, q, i, j, kz = _cell_of(u, nq, nx, ny)
             row = q * nl + labels[c]
             if hover_stop[row] and (found < 0 or d < dist[found]):
                 found = u
-            inner = _inner(i, j, margin, nx, ny)
+            inner = _inner(i, j, kz, margin, nx, ny, nz, zmargin)
             for m in range(mdi.shape[0]):
-                base = _neighbour(c, i, j, m, 1, inner, nx, ny, mdi, mdj, coffs) * nq
+                base = _neighbour(c, i, j, kz, m, 1, inner, nx, ny, nz, mdi, mdj, mdk,
+                                  coffs) * nq
                 if base < 0:
                     continue
                 nd = d + mw[m]
@@ -148,8 +154,8 @@ def _forward_buckets(qk, qv, qs, st, width, hover_stop, nx, ny, nq, labels, nl, 
 
 
 @njit(**JIT_OPTIONS)
-def _reverse_buckets(qk, qv, qs, st, width, limit, nx, ny, nq, labels, nl, bptr, bsrc,
-                     mdi, mdj, mw, coffs, margin, room, dist, pred):
+def _reverse_buckets(qk, qv, qs, st, width, limit, nx, ny, nz, nq, labels, nl, bptr, bsrc,
+                     mdi, mdj, mdk, mw, coffs, margin, zmargin, room, dist, pred):
     """Multi-source Dijkstra on the reversed product, over the states whose ``dist`` is
     not -inf on entry (the states the prefix search reached, see :func:`_fence`: a fence
     of -inf costs no second array read per relaxed edge): ``dist[s]`` is the cost from s
@@ -169,10 +175,10 @@ def _reverse_buckets(qk, qv, qs, st, width, limit, nx, ny, nq, labels, nl, bptr,
             v = qv[r, qs[r]]
             if d > dist[v] or d > limit:
                 continue
-            c2, q2, i2, j2 = _cell_of(v, nq, nx)
-            inner = _inner(i2, j2, margin, nx, ny)
+            c2, q2, i2, j2, k2 = _cell_of(v, nq, nx, ny)
+            inner = _inner(i2, j2, k2, margin, nx, ny, nz, zmargin)
             for m in range(mdi.shape[0]):
-                c = _neighbour(c2, i2, j2, m, -1, inner, nx, ny, mdi, mdj, coffs)
+                c = _neighbour(c2, i2, j2, k2, m, -1, inner, nx, ny, nz, mdi, mdj, mdk, coffs)
                 if c < 0:
                     continue
                 row = q2 * nl + labels[c]
@@ -209,8 +215,8 @@ def _unfence(out):
 
 
 @njit(**JIT_OPTIONS)
-def _flood(stack, st, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, coffs, margin, room,
-           dist, pred):
+def _flood(stack, st, nx, ny, nz, nq, labels, nl, fptr, fdst, mdi, mdj, mdk, coffs, margin,
+           zmargin, room, dist, pred):
     """Mark (pred = -2) every state reachable from the stack's that no search reached.
     ``st`` = [stack size]."""
     size = st[0]
@@ -221,11 +227,12 @@ def _flood(stack, st, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, coffs, margi
             return _GROW
         size -= 1
         u = stack[size]
-        c, q, i, j = _cell_of(u, nq, nx)
+        c, q, i, j, kz = _cell_of(u, nq, nx, ny)
         row = q * nl + labels[c]
-        inner = _inner(i, j, margin, nx, ny)
+        inner = _inner(i, j, kz, margin, nx, ny, nz, zmargin)
         for m in range(mdi.shape[0]):
-            base = _neighbour(c, i, j, m, 1, inner, nx, ny, mdi, mdj, coffs) * nq
+            base = _neighbour(c, i, j, kz, m, 1, inner, nx, ny, nz, mdi, mdj, mdk,
+                              coffs) * nq
             if base < 0:
                 continue
             for e in range(fptr[row], fptr[row + 1]):
@@ -252,18 +259,19 @@ def _count(dist, pred, nq, accepting):
 
 
 @njit(**JIT_OPTIONS)
-def _closing_bounds(cands, nx, ny, nq, labels, nl, fptr, fdst, mdi, mdj, mw, coffs, back):
+def _closing_bounds(cands, nx, ny, nz, nq, labels, nl, fptr, fdst, mdi, mdj, mdk, mw, coffs,
+                    back):
     """Per candidate: min over its moves out of weight + ``back`` (the reversed search's
     distances), and the state that attains it (-1 for none)."""
     bounds = np.full(cands.shape[0], np.inf)
     via = np.full(cands.shape[0], -1, dtype=np.int64)
     for k in range(cands.shape[0]):
         u = cands[k]
-        c, q, i, j = _cell_of(u, nq, nx)
+        c, q, i, j, kz = _cell_of(u, nq, nx, ny)
         row = q * nl + labels[c]
         for e in range(fptr[row], fptr[row + 1]):
             for m in range(mdi.shape[0]):
-                c2 = _neighbour(c, i, j, m, 1, False, nx, ny, mdi, mdj, coffs)
+                c2 = _neighbour(c, i, j, kz, m, 1, False, nx, ny, nz, mdi, mdj, mdk, coffs)
                 if c2 < 0:
                     continue
                 v = c2 * nq + fdst[e]
@@ -316,8 +324,8 @@ def _heap_pop(keys, vals, size):
 
 
 @njit(**JIT_OPTIONS)
-def _cycle_astar(keys, vals, touched, sti, stf, a, limit, back, hcap, nx, ny, nq, labels,
-                 nl, fptr, fdst, mdi, mdj, mw, coffs, room, dist, pred):
+def _cycle_astar(keys, vals, touched, sti, stf, a, limit, back, hcap, nx, ny, nz, nq, labels,
+                 nl, fptr, fdst, mdi, mdj, mdk, mw, coffs, room, dist, pred):
     """The cheapest cycle through ``a``, by A* from a back to a into ``dist`` / ``pred``
     (inf / -1 on entry), with the heuristic min(back, hcap): ``back`` is the reversed
     search's distance to the nearest candidate, a lower bound on the way to a, exact up to
@@ -337,10 +345,11 @@ def _cycle_astar(keys, vals, touched, sti, stf, a, limit, back, hcap, nx, ny, nq
             continue
         if f >= best or f > limit:
             break
-        c, q, i, j = _cell_of(u, nq, nx)
+        c, q, i, j, kz = _cell_of(u, nq, nx, ny)
         row = q * nl + labels[c]
         for m in range(mdi.shape[0]):
-            base = _neighbour(c, i, j, m, 1, False, nx, ny, mdi, mdj, coffs) * nq
+            base = _neighbour(c, i, j, kz, m, 1, False, nx, ny, nz, mdi, mdj, mdk,
+                              coffs) * nq
             if base < 0:
                 continue
             nd = g + mw[m]
@@ -366,12 +375,14 @@ def _cycle_astar(keys, vals, touched, sti, stf, a, limit, back, hcap, nx, ny, nq
 
 
 @njit(**JIT_OPTIONS)
-def _moves_per_label(labels, nl, nx, ny, mdi, mdj, coffs):
+def _moves_per_label(labels, nl, nx, ny, nz, mdi, mdj, mdk, coffs):
     """Return, per label id, the number of (cell, move) pairs that stay inside the grid."""
     out = np.zeros(nl, dtype=np.int64)
     for c in range(labels.shape[0]):
+        r = c // nx
         for m in range(mdi.shape[0]):
-            if _neighbour(c, c % nx, c // nx, m, 1, False, nx, ny, mdi, mdj, coffs) >= 0:
+            if _neighbour(c, c - r * nx, r % ny, r // ny, m, 1, False, nx, ny, nz, mdi, mdj,
+                          mdk, coffs) >= 0:
                 out[labels[c]] += 1
     return out
 
@@ -390,12 +401,15 @@ class _Tables:
     def __init__(self, grid: GridTS, automaton: Automaton, enabled_by_label: np.ndarray):
         nq, nl = automaton.num_states, len(grid.label_sets)
         self.nx, self.ny, self.nq, self.nl = grid.nx, grid.ny, nq, nl
+        self.nz = grid.nz
         self.labels = np.ascontiguousarray(grid.label_ids, dtype=np.int32)
         self.mdi = np.array([di for di, _, _ in grid.moves], dtype=np.int64)
         self.mdj = np.array([dj for _, dj, _ in grid.moves], dtype=np.int64)
+        self.mdk = np.asarray(grid.move_dk or [0] * len(grid.moves), dtype=np.int64)
         self.mw = np.array([w for _, _, w in grid.moves], dtype=np.float64)
-        self.coffs = self.mdj * grid.nx + self.mdi
+        self.coffs = (self.mdk * grid.ny + self.mdj) * grid.nx + self.mdi
         self.margin = int(np.abs(np.concatenate([self.mdi, self.mdj, [0]])).max())
+        self.zmargin = int(np.abs(np.concatenate([self.mdk, [0]])).max())
         positive = self.mw[self.mw > 0]
         self.width = float(positive.min()) if len(positive) else 1.0
         self.nb = math.ceil(float(self.mw.max(initial=0.0)) / self.width) + 3
@@ -419,8 +433,8 @@ class _Tables:
 
     @property
     def forward(self) -> tuple:
-        return (self.nx, self.ny, self.nq, self.labels, self.nl, self.fptr, self.fdst,
-                self.mdi, self.mdj)
+        return (self.nx, self.ny, self.nz, self.nq, self.labels, self.nl, self.fptr,
+                self.fdst, self.mdi, self.mdj, self.mdk)
 
 
 def _csr(rows: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
@@ -471,7 +485,7 @@ def _prefix(t: _Tables, init: int, dist: np.ndarray, pred: np.ndarray):
     queue = _buckets(t, np.array([init]), dist)
     st = np.array([0, 1, -1], dtype=np.int64)
     while _forward_buckets(*queue, st, t.width, t.hover_stop, *t.forward, t.mw, t.coffs,
-                           t.margin, t.room, dist, pred) == _GROW:
+                           t.margin, t.zmargin, t.room, dist, pred) == _GROW:
         queue[0], queue[1] = _grown(queue[0]), _grown(queue[1])
     front = np.concatenate([queue[1][b, :queue[2][b]] for b in range(t.nb)])
     return int(st[2]), front
@@ -481,7 +495,8 @@ def _flood_from(t: _Tables, front: np.ndarray, dist: np.ndarray, pred: np.ndarra
     stack = np.empty(max(_QUEUE_CAP, 2 * (len(front) + t.room)), dtype=np.int64)
     stack[:len(front)] = front
     st = np.array([len(front)], dtype=np.int64)
-    while _flood(stack, st, *t.forward, t.coffs, t.margin, t.room, dist, pred) == _GROW:
+    while _flood(stack, st, *t.forward, t.coffs, t.margin, t.zmargin, t.room, dist,
+                 pred) == _GROW:
         stack = _grown(stack)
 
 
@@ -494,9 +509,9 @@ def _reverse(t: _Tables, sources: np.ndarray, limit: float, pdist: np.ndarray,
     back_pred = np.full(n, _UNSEEN, dtype=ppred.dtype)
     queue = _buckets(t, sources, back)
     st = np.array([0, len(sources)], dtype=np.int64)
-    while _reverse_buckets(*queue, st, t.width, limit, t.nx, t.ny, t.nq, t.labels, t.nl,
-                           t.bptr, t.bsrc, t.mdi, t.mdj, t.mw, t.coffs, t.margin, t.room,
-                           back, back_pred) == _GROW:
+    while _reverse_buckets(*queue, st, t.width, limit, t.nx, t.ny, t.nz, t.nq, t.labels,
+                           t.nl, t.bptr, t.bsrc, t.mdi, t.mdj, t.mdk, t.mw, t.coffs, t.margin,
+                           t.zmargin, t.room, back, back_pred) == _GROW:
         queue[0], queue[1] = _grown(queue[0]), _grown(queue[1])
     _unfence(back)
     return back, back_pred
@@ -546,7 +561,8 @@ def product_edges(grid: GridTS, automaton: Automaton, enabled_by_label=None) -> 
     """
     table = _enabled(grid, automaton, enabled_by_label)
     t = _Tables(grid, automaton, table)
-    per_label = _moves_per_label(t.labels, t.nl, t.nx, t.ny, t.mdi, t.mdj, t.coffs)
+    per_label = _moves_per_label(t.labels, t.nl, t.nx, t.ny, t.nz, t.mdi, t.mdj, t.mdk,
+                                 t.coffs)
     return int((table.sum(axis=0).astype(np.int64) * per_label).sum())
 
 
@@ -580,7 +596,7 @@ def warm_up() -> None:
     _closing_bounds(np.array([4]), *t.forward, t.mw, t.coffs, back)
     _one_cycle(t, 4, math.inf, back, math.inf, np.full(9, np.inf),
                np.full(9, _UNSEEN, dtype=np.int32))
-    _moves_per_label(t.labels, t.nl, t.nx, t.ny, t.mdi, t.mdj, t.coffs)
+    _moves_per_label(t.labels, t.nl, t.nx, t.ny, t.nz, t.mdi, t.mdj, t.mdk, t.coffs)
 
 
 class ImplicitBackend(ScalarBackend):
@@ -681,15 +697,17 @@ def _cycle_through_init(t: _Tables, init: int, dist: np.ndarray, pred: np.ndarra
     """The cheapest cycle through the initial state within ``budget``, as (states, cost) or
     None, read off the complete prefix search (a search from the initial state)."""
     c0, q0 = divmod(init, t.nq)
-    i0, j0 = c0 % t.nx, c0 // t.nx
+    i0, r0 = c0 % t.nx, c0 // t.nx
+    j0, k0 = r0 % t.ny, r0 // t.ny
     best = None
-    for di, dj, w in zip(t.mdi.tolist(), t.mdj.tolist(), t.mw.tolist()):
-        i, j = i0 - di, j0 - dj
-        if not (0 <= i < t.nx and 0 <= j < t.ny):
+    for di, dj, dk, w in zip(t.mdi.tolist(), t.mdj.tolist(), t.mdk.tolist(), t.mw.tolist()):
+        i, j, k = i0 - di, j0 - dj, k0 - dk
+        if not (0 <= i < t.nx and 0 <= j < t.ny and 0 <= k < t.nz):
             continue
-        row = q0 * t.nl + int(t.labels[j * t.nx + i])
+        c = (k * t.ny + j) * t.nx + i
+        row = q0 * t.nl + int(t.labels[c])
         for q in t.bsrc[t.bptr[row]:t.bptr[row + 1]].tolist():
-            p = (j * t.nx + i) * t.nq + q
+            p = c * t.nq + q
             if dist[p] <= budget and (best is None or dist[p] + w < best[0]):
                 best = (float(dist[p] + w), p)
     if best is None:

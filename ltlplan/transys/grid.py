@@ -53,10 +53,17 @@ class GridTS:
     #: the cells a ``grid.mask`` keeps (bool per cell), None without a mask; the others
     #: carry the label set {MASKED}, which enables no move out of them
     kept: np.ndarray | None = None
+    #: altitude layers (3-D sites, :mod:`ltlplan.transys.grid3d`): cell ``k * nx * ny + c``
+    #: is plane cell c at altitude ``layers[k]``; ``move_dk[m]`` is move m's layer step
+    #: (empty: every move stays in its layer, as on a plane grid of one layer)
+    nz: int = 1
+    layers: tuple[float, ...] = ()
+    move_dk: tuple[int, ...] = ()
 
     @property
     def num_cells(self) -> int:
-        return self.nx * self.ny
+        """Return the number of cells (voxels on a grid of layers)."""
+        return self.nx * self.ny * self.nz
 
     @property
     def cells_kept(self) -> int:
@@ -67,10 +74,19 @@ class GridTS:
         """Return the (x, y) centres of ``cells`` (all cells by default), shape (n, 2)."""
         cells = np.arange(self.num_cells) if cells is None else np.asarray(cells)
         i, j = cells % self.nx, cells // self.nx
+        if self.nz > 1:
+            j = j % self.ny
         return np.stack(
             [self.xmin + (i + 0.5) * self.resolution, self.ymin + (j + 0.5) * self.resolution],
             axis=1,
         )
+
+    def points(self, cells) -> np.ndarray:
+        """Return the (x, y, z) centres of ``cells``, shape (n, 3) (z = 0 on a plane grid)."""
+        cells = np.asarray(cells, dtype=np.int64)
+        z = (np.asarray(self.layers, dtype=float)[cells // (self.nx * self.ny)]
+             if self.layers else np.zeros(len(cells)))
+        return np.column_stack([self.centers(cells), z])
 
     def labels(self, cell: int) -> frozenset[str]:
         """Return the APs true at a cell's centre."""

@@ -64,13 +64,14 @@ class Product:
         """Return the (state, weight) pairs with an edge into ``state``."""
         g, q_count = self.grid, self.num_q
         cell, q = divmod(int(state), q_count)
-        ci, cj = cell % g.nx, cell // g.nx
+        ci, cj, ck = cell % g.nx, (cell // g.nx) % g.ny, cell // (g.nx * g.ny)
         preds = []
-        for di, dj, w in g.moves:
-            pi, pj = ci - di, cj - dj
-            if not (0 <= pi < g.nx and 0 <= pj < g.ny):
+        for m, (di, dj, w) in enumerate(g.moves):
+            dk = g.move_dk[m] if g.move_dk else 0
+            pi, pj, pk = ci - di, cj - dj, ck - dk
+            if not (0 <= pi < g.nx and 0 <= pj < g.ny and 0 <= pk < g.nz):
                 continue
-            pcell = pj * g.nx + pi
+            pcell = (pk * g.ny + pj) * g.nx + pi
             for k, (src, dst) in enumerate(self.buchi.edges):
                 if dst == q and self.enabled[k, pcell]:
                     preds.append((pcell * q_count + src, w))
@@ -96,8 +97,11 @@ def build_product(grid: GridTS, buchi: Automaton) -> Product:
     # the CSR arrays are filled in place, row by row in (cell, q) order, so that no COO
     # triplets and no sort are needed: a million cells stay well inside memory
     jj, ii = np.divmod(np.arange(n_cells), grid.nx)
+    kk, jj = np.divmod(jj, grid.ny)
+    dks = grid.move_dk or (0,) * len(grid.moves)
     valid = np.array([(0 <= ii + di) & (ii + di < grid.nx) & (0 <= jj + dj) & (jj + dj < grid.ny)
-                      for di, dj, _ in grid.moves])
+                      & (0 <= kk + dk) & (kk + dk < grid.nz)
+                      for (di, dj, _), dk in zip(grid.moves, dks)])
     n_moves = valid.sum(axis=0).astype(np.int64)
     move_rank = np.cumsum(valid, axis=0) - valid
     edge_rank = np.zeros((len(buchi.edges), n_cells), dtype=np.int64)
@@ -112,7 +116,8 @@ def build_product(grid: GridTS, buchi: Automaton) -> Product:
     np.cumsum(row_len, out=indptr[1:])
     indices = np.empty(nnz, dtype=index_dtype)
     data = np.empty(nnz)
-    shifts = np.array([dj * grid.nx + di for di, dj, _ in grid.moves], dtype=index_dtype)
+    shifts = np.array([(dk * grid.ny + dj) * grid.nx + di
+                       for (di, dj, _), dk in zip(grid.moves, dks)], dtype=index_dtype)
     weights = np.array([w for _, _, w in grid.moves])
     interior = valid.all(axis=0)
     steps = np.arange(len(grid.moves), dtype=index_dtype)
