@@ -31,6 +31,9 @@ Letter = frozenset[str]
 
 
 def _point(p) -> Point2:
+    """The point as floats: (x, y), or (x, y, z) for a point of three (a 3-D path's)."""
+    if len(p) == 3:
+        return (float(p[0]), float(p[1]), float(p[2]))
     return (float(p[0]), float(p[1]))
 
 
@@ -52,7 +55,8 @@ class LassoPath:
     """A lasso path: ``start`` (None: wherever the flight is, as for an ending), ``prefix``,
     the ``cycle`` flown ``laps`` times when it recurs, then the way ``home`` (an ``rtl``
     ending's points after the last waypoint, ending at home). Points are (x, y) floats in
-    local metres, kept as given (repeats too: the verification numbers legs over them).
+    local metres, kept as given (repeats too: the verification numbers legs over them); on a
+    3-D site's path (:meth:`of` with ``z``) all of them are (x, y, z), z above the ground.
 
     >>> p = LassoPath((0, 0), ((1, 0),), ((2, 0), (2, 1)), laps=2, home=((0, 1),))
     >>> p.recurs, p.vertices()
@@ -77,14 +81,17 @@ class LassoPath:
             object.__setattr__(self, key, tuple(_point(p) for p in getattr(self, key)))
 
     @classmethod
-    def of(cls, waypoints: Sequence, start=None, laps: int = 1) -> LassoPath:
+    def of(cls, waypoints: Sequence, start=None, laps: int = 1, z: bool = False) -> LassoPath:
         """Return the path of waypoints (anything with ``x``, ``y`` and ``phase``, ``prefix``
         ones first, then ``suffix`` ones) from ``start``; ValueError for another phase or
-        order.
+        order. With ``z`` the points are (x, y, z) from each waypoint's ``z`` (a 3-D plan's:
+        ``start`` then is (x, y, z) too); without, the plan view as every 2-D reader takes it.
 
         >>> from ltlplan.paths.waypoints import Waypoint
         >>> LassoPath.of([Waypoint(1, 0, (), "prefix"), Waypoint(2, 0, (), "suffix")]).cycle
         ((2.0, 0.0),)
+        >>> LassoPath.of([Waypoint(2, 0, (), "suffix", z=5.0)], (2, 0, 1), z=True).length()
+        4.0
         """
         phases = [w.phase for w in waypoints]
         bad = sorted(set(phases) - {"prefix", "suffix"})
@@ -93,7 +100,7 @@ class LassoPath:
         n = phases.count("prefix")
         if "suffix" in phases[:n]:
             raise ValueError("the prefix waypoints must all come before the suffix waypoints")
-        xy = [(w.x, w.y) for w in waypoints]
+        xy = [(w.x, w.y, w.z) if z else (w.x, w.y) for w in waypoints]
         return cls(start, tuple(xy[:n]), tuple(xy[n:]), laps)
 
     @property
@@ -146,7 +153,8 @@ class LassoPath:
         lap = (len(self._head()) + len(self.prefix) + (laps - 1) * len(self.cycle)
                if self.recurs else None)
         pts, marks = dedupe(self.vertices(laps), [] if lap is None else [lap])
-        return np.asarray(pts, dtype=float).reshape(-1, 2), (marks[0] if marks else None)
+        dim = len(pts[0]) if pts else 2
+        return np.asarray(pts, dtype=float).reshape(-1, dim), (marks[0] if marks else None)
 
     def lap(self) -> list[Point2]:
         """Return one lap as the verification reads it: the start, the prefix, the cycle and
@@ -159,7 +167,11 @@ class LassoPath:
     def length(self, laps: int | None = None) -> float:
         """Return the length (metres) of the polyline flown."""
         pts, _ = self.polyline(laps)
-        return float(np.hypot(*np.diff(pts, axis=0).T).sum()) if len(pts) > 1 else 0.0
+        if len(pts) < 2:
+            return 0.0
+        if pts.shape[1] == 2:  # the plane's sum, to the last bit as before
+            return float(np.hypot(*np.diff(pts, axis=0).T).sum())
+        return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
 
     def labels(self, ws: Workspace, relaxed: bool = False, laps: int | None = None
                ) -> list[tuple[str, ...]]:

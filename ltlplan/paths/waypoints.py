@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from ltlplan.geometry import label_matrix, labels_at, segment_samples
+from ltlplan.geometry import OBS, label_matrix, labels_at, segment_samples
 from ltlplan.workspace import Workspace
 
 
@@ -20,9 +20,14 @@ class Waypoint:
     y: float
     labels: tuple[str, ...]
     phase: str  # "prefix" or "suffix"
+    #: metres above the ground on a 3-D site (None on a 2-D one: no ``z`` key in JSON)
+    z: float | None = None
 
     def to_dict(self) -> dict:
-        return {"x": self.x, "y": self.y, "labels": list(self.labels), "phase": self.phase}
+        out = {"x": self.x, "y": self.y, "labels": list(self.labels), "phase": self.phase}
+        if self.z is not None:
+            out["z"] = self.z
+        return out
 
 
 _CHUNK = 8  # candidates judged per call: amortises the call, wastes little past a failure
@@ -177,3 +182,118 @@ def run_waypoints(
         for k in simplify(site, pts, read, relaxed):
             out.append(Waypoint(pts[k][0], pts[k][1], lbls[k], phase))
     return out
+
+
+# ================================================================ 3-D sites
+
+
+class _SegmentCheck3:
+    """Which straight 3-D segments from one point keep every radius in force (the solids'
+    certified segment distances, :meth:`~ltlplan.geometry.solids.Solid.segment_distance`)
+    and one label set (sampled every min(resolution, layer spacing) / 4, 3-D labels)."""
+
+    def __init__(self, ws: Workspace, relaxed: bool) -> None:
+        from ltlplan.geometry.solids import region_solid, solid_of
+
+        self.ws, self.relaxed = ws, relaxed
+        self.solids = [solid_of(o) for o in ws.obstacles]
+        self.keep_out = [o.keep_out(relaxed) for o in ws.obstacles]
+        self.ob_boxes = np.array([_grown3(s.bbox, r) for s, r in
+                                  zip(self.solids, self.keep_out)]).reshape(-1, 6)
+        self.rg_boxes = np.array([_grown3(_region_box(r, region_solid), 0.0)
+                                  for r in ws.regions]).reshape(-1, 6)
+        band = ws.band
+        self.step = min(ws.resolution, band.resolution if band else ws.resolution) / 4
+
+    @staticmethod
+    def _near(boxes: np.ndarray, lo, hi) -> np.ndarray:
+        return np.flatnonzero(((boxes[:, :3] <= hi) & (boxes[:, 3:] >= lo)).all(axis=1))
+
+    def __call__(self, p, qs: np.ndarray, labels) -> np.ndarray:
+        """Return, per end point in ``qs`` (k, 3), whether the segment from ``p`` is fine."""
+        from ltlplan.transys.grid3d import labels3
+
+        p = np.asarray(p, dtype=float)
+        lo, hi = np.minimum(p, qs.min(axis=0)), np.maximum(p, qs.max(axis=0))
+        near_ob = self._near(self.ob_boxes, lo, hi)
+        near_rg = self._near(self.rg_boxes, lo, hi)
+        ok = np.array([all(self.solids[k].segment_distance(p, q) >= self.keep_out[k]
+                           for k in near_ob) for q in qs], dtype=bool)
+        if not (len(near_ob) or len(near_rg)):
+            return ok
+        pts, starts = _samples3(p, qs, self.step)
+        obstacles = [self.ws.obstacles[k] for k in near_ob]
+        regions = [self.ws.regions[k] for k in near_rg]
+        # shapes away from the segments hold nowhere on them, nor at their ends
+        aps = {o.name for o in obstacles} | {r.name for r in regions} | (
+            {OBS} if obstacles else set())
+        want = tuple(sorted(ap for ap in labels if ap in aps))
+        found = labels3(obstacles, regions, pts, self.relaxed)
+        same = np.array([f == want for f in found], dtype=bool)
+        return ok & np.logical_and.reduceat(same, starts)
+
+
+def _samples3(p: np.ndarray, qs: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points along each 3-D segment from ``p`` to a row of ``qs``, ends included, at most
+    ``step`` apart, stacked, and the index where each segment's points start."""
+    lengths = np.linalg.norm(qs - p, axis=1)
+    counts = np.maximum(2, np.ceil(lengths / step).astype(int) + 1)
+    owner = np.repeat(np.arange(len(qs)), counts)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    t = (np.arange(len(owner)) - starts[owner]) / (counts[owner] - 1)
+    return p + t[:, None] * (qs[owner] - p), starts
+
+
+def _grown3(box, by: float) -> tuple[float, ...]:
+    return (box[0] - by, box[1] - by, box[2] - by, box[3] + by, box[4] + by, box[5] + by)
+
+
+def _region_box(region, region_solid) -> tuple[float, ...]:
+    """The 3-D box of a region (a corridor's band along a conductor: every altitude)."""
+    if region.z_profile:
+        x0, y0, x1, y1 = region.shape.bounds
+        return (x0, y0, -np.inf, x1, y1, np.inf)
+    return region_solid(region).bbox
+
+
+def run_waypoints3(
+    ws: Workspace,
+    prefix: Sequence[tuple[float, float, float, tuple[str, ...]]],
+    suffix: Sequence[tuple[float, float, float, tuple[str, ...]]],
+    relaxed: bool = False,
+    tubed: Workspace | None = None,
+) -> list[Waypoint]:
+    """Return the waypoints of a 3-D lasso run given as (x, y, z, labels) per phase: as
+    :func:`run_waypoints`, with 3-D line-of-sight shortcuts (:class:`_SegmentCheck3`)."""
+    from ltlplan.transys.grid3d import point_labels3
+
+    out: list[Waypoint] = []
+    for phase, run in (("prefix", prefix), ("suffix", suffix)):
+        pts: list[tuple[float, float, float]] = []
+        lbls: list[tuple[str, ...]] = []
+        for x, y, z, lbl in run:
+            if pts and pts[-1] == (x, y, z):
+                continue
+            pts.append((x, y, z))
+            lbls.append(tuple(lbl))
+        site, read = ws, lbls
+        if tubed is not None and pts:
+            site, read = tubed, point_labels3(tubed, pts, relaxed)
+        for k in simplify3(site, pts, read, relaxed):
+            out.append(Waypoint(pts[k][0], pts[k][1], lbls[k], phase, z=pts[k][2]))
+    return out
+
+
+def simplify3(ws: Workspace, points, labels, relaxed: bool = False) -> list[int]:
+    """Return the indices of 3-D ``points`` to keep as waypoints: :func:`simplify` with the
+    3-D segment check."""
+    n = len(points)
+    if n == 0:
+        return []
+    run_end = list(range(n))
+    for k in range(n - 2, -1, -1):
+        if labels[k] == labels[k + 1]:
+            run_end[k] = run_end[k + 1]
+    segment_ok = _SegmentCheck3(ws, relaxed)
+    pts = np.asarray(points, dtype=float)
+    return greedy_shortcut(n, lambda i, js: segment_ok(pts[i], pts[js], labels[i]), run_end)

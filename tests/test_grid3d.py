@@ -1,0 +1,158 @@
+"""The 3-D grid (transys/grid3d.py) and the searches over it.
+
+Costs: on small random 3-D sites (towers and hedges with heights, regions with z bands) every
+backend's optimal lasso cost equals a brute-force product built here with networkx over an
+explicit voxel graph (the 26-neighbourhood enumerated here, weights the 3-D lengths) and
+Spot's automaton, for a sequencing and a patrol formula. Labels: the voxel labels are
+conservative against an exact voxel-to-prism distance written here (a disc's prism: plan gap
+to the centre, height gap over the top): every voxel with a point within an obstacle's radius
+carries it, every voxel carrying an asserted region lies wholly in its box.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import networkx as nx
+import numpy as np
+import oracle
+import pytest
+
+from ltlplan.interfaces import spot as spot_tool
+from ltlplan.spec.automaton import buchi
+from ltlplan.synth.search import find_lasso
+from ltlplan.transys.grid3d import build_grid3d, moves3d
+from ltlplan.workspace import workspace_from_dict
+
+FORMULAS = {
+    "sequencing": "F (a & F b) & G !obs",
+    "patrol": "G F a & G F b & G !obs",
+}
+
+
+def _site(seed: int, connectivity: int = 8) -> dict:
+    rng = np.random.default_rng(seed)
+    nx_, ny_ = int(rng.integers(4, 7)), int(rng.integers(3, 6))
+    obstacles, want = [], int(rng.integers(1, 3))
+    while len(obstacles) < want:
+        c = [float(rng.uniform(1, nx_ - 1)), float(rng.uniform(1, ny_ - 1))]
+        safety = float(rng.uniform(0.4, 1.2))
+        if math.hypot(c[0] - 0.5, c[1] - 0.5) > safety + 0.1:  # the start stays clear
+            obstacles.append({"name": f"t{len(obstacles)}", "center": c, "radius": 0.3,
+                              "safety_radius": safety,
+                              "height": float(rng.uniform(0.5, 4.0))})
+    regions = []
+    for name in ("a", "b"):
+        x0, y0 = float(rng.integers(0, nx_ - 1)), float(rng.integers(0, ny_ - 1))
+        z0 = float(rng.choice([0.0, 1.0, 2.0]))
+        regions.append({"name": name, "rect": {"min": [x0, y0], "max": [x0 + 1.0, y0 + 1.0]},
+                        "z": [z0, z0 + float(rng.choice([2.0, 3.0]))]})
+    return {"bounds": {"x": [0, nx_], "y": [0, ny_]},
+            "grid": {"resolution": 1, "connectivity": connectivity},
+            "start": {"x": 0.5, "y": 0.5, "z": 1.0},
+            "altitude": {"min": 1, "max": float(rng.choice([3, 4])), "resolution": 1},
+            "obstacles": obstacles, "regions": regions}
+
+
+def _grid(data: dict, formula: str):
+    ws = workspace_from_dict(data, "<grid3d>")
+    polarity = spot_tool.polarities(spot_tool.parse_formula(formula))
+    return ws, build_grid3d(ws, False, polarity)
+
+
+def _brute_cost(grid, formula: str, alpha: float) -> float | None:
+    """The optimal lasso cost over the voxel graph x Spot's automaton, by networkx."""
+    aut = oracle.translate(formula)
+    nx_, ny_, nz = grid.nx, grid.ny, grid.nz
+    dz = grid.layers[1] - grid.layers[0]
+    res = grid.resolution
+    steps = [(di, dj, dk) for di, dj, dk in itertools.product((-1, 0, 1), repeat=3)]
+    acc = {q for q in range(aut.num_states()) if aut.state_is_accepting(q)}
+    g = nx.DiGraph()
+    for k, j, i in itertools.product(range(nz), range(ny_), range(nx_)):
+        v = (k * ny_ + j) * nx_ + i
+        label = grid.label_sets[int(grid.label_ids[v])]
+        letter = oracle.letter_bdd(aut, label)
+        for q in range(aut.num_states()):
+            for e in aut.out(q):
+                if not oracle.guard_holds(e.cond, letter):
+                    continue
+                for di, dj, dk in steps:
+                    ii, jj, kk = i + di, j + dj, k + dk
+                    if 0 <= ii < nx_ and 0 <= jj < ny_ and 0 <= kk < nz:
+                        w = math.sqrt((di * res) ** 2 + (dj * res) ** 2 + (dk * dz) ** 2)
+                        g.add_edge((v, q), ((kk * ny_ + jj) * nx_ + ii, e.dst), weight=w)
+    init = (grid.start, aut.get_init_state_number())
+    if init not in g:
+        return None
+    dist = nx.single_source_dijkstra_path_length(g, init)
+    best = None
+    for (v, q), d in dist.items():
+        if q not in acc:
+            continue
+        back = nx.single_source_dijkstra_path_length(g, (v, q))
+        cyc = min((back[p] + g[p][(v, q)]["weight"] for p in g.predecessors((v, q))
+                   if p in back), default=math.inf)
+        if cyc < math.inf and (best is None or d + alpha * cyc < best):
+            best = d + alpha * cyc
+    return best
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("name", sorted(FORMULAS))
+def test_costs_equal_brute_force(seed: int, name: str) -> None:
+    formula = FORMULAS[name]
+    _, grid = _grid(_site(seed), formula)
+    assert grid.nz >= 3 and len(grid.moves) == 27
+    automaton = buchi(formula)
+    want = _brute_cost(grid, formula, 1.0)
+    for backend in ("implicit", "csr", "heap"):
+        lasso, _, _ = find_lasso(backend, grid, automaton, 1.0)
+        got = None if lasso is None else lasso.cost
+        assert (got is None) == (want is None), (backend, got, want)
+        if want is not None:
+            assert math.isclose(got, want, rel_tol=1e-9, abs_tol=1e-9), (backend, got, want)
+
+
+def _exact_gap(cx: float, cy: float, top: float, lo, hi) -> float:
+    """The distance from the box [lo, hi] (3-D) to the vertical segment over (cx, cy)
+    from the ground to ``top``."""
+    gx = max(lo[0] - cx, 0.0, cx - hi[0])
+    gy = max(lo[1] - cy, 0.0, cy - hi[1])
+    gz = max(lo[2] - top, 0.0)
+    return math.sqrt(gx * gx + gy * gy + gz * gz)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_labels_conservative(seed: int) -> None:
+    data = _site(seed)
+    _, grid = _grid(data, FORMULAS["sequencing"])
+    half, hz = grid.resolution / 2, (grid.layers[1] - grid.layers[0]) / 2
+    boxes = {r["name"]: (r["rect"]["min"], r["rect"]["max"], r["z"]) for r in data["regions"]}
+    for v in range(grid.num_cells):
+        if v == grid.start:
+            continue  # labelled by the start and its centre, as on the plane
+        x, y, z = grid.points([v])[0]
+        lo, hi = (x - half, y - half, z - hz), (x + half, y + half, z + hz)
+        label = grid.label_sets[int(grid.label_ids[v])]
+        for ob in data["obstacles"]:
+            gap = _exact_gap(*ob["center"], ob["height"], lo, hi)
+            if gap < ob["safety_radius"] - 1e-9:
+                assert ob["name"] in label and "obs" in label, (v, ob, gap)
+            if gap > ob["safety_radius"] + grid.resolution + 1e-9 and ob["name"] in label:
+                pytest.fail(f"voxel {v} is {gap} m from {ob['name']} but labelled by it")
+        for name, (bmin, bmax, (z0, z1)) in boxes.items():
+            if name in label:
+                assert bmin[0] <= lo[0] and hi[0] <= bmax[0] and bmin[1] <= lo[1]
+                assert hi[1] <= bmax[1] and z0 <= lo[2] and hi[2] <= z1, (v, name)
+
+
+def test_moves_are_the_26_neighbourhood() -> None:
+    moves, dk = moves3d(8, 2.0, 3.0)
+    steps = {(di, dj, k) for (di, dj, _), k in zip(moves, dk)}
+    assert steps == set(itertools.product((-1, 0, 1), repeat=3))
+    for (di, dj, w), k in zip(moves, dk):
+        assert math.isclose(w, math.sqrt((2 * di) ** 2 + (2 * dj) ** 2 + (3 * k) ** 2))
+    four, _ = moves3d(4, 1.0, 1.0)
+    assert len(four) == 15 and moves[0] == (0, 0, 0.0) and dk[0] == 0
