@@ -9,10 +9,11 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import shapely
 import yaml
 
@@ -39,6 +40,7 @@ from ltlplan.geometry import (
     Region,
     line_length,
 )
+from ltlplan.geometry.solids import Band, catenary_points, solid_of
 from ltlplan.textfile import read_text
 
 NAME_RE = re.compile(r"[a-z_][a-z0-9_]*\Z")
@@ -136,6 +138,8 @@ class Vehicle:
     #: how far an autopilot flying a mission file may be from where it thinks it is (m):
     #: added to the tube of files flown without ltlplan's controller
     position_error: float = param(0.3, **NONNEGATIVE)
+    #: the largest climb and sink rate on a 3-D site (m/s)
+    v_z_max: float = param(1.0, **POSITIVE)
 
     def __post_init__(self) -> None:
         if self.v_cruise == AUTO:
@@ -149,6 +153,8 @@ class Noise:
     """White-noise intensities of w_x, w_y, w_theta (per square-root second)."""
 
     sigma: tuple[float, float, float] = param((0.02, 0.02, 0.01), **NONNEGATIVE)
+    #: the white-noise intensity of w_z on a 3-D site
+    sigma_z: float = param(0.02, **NONNEGATIVE)
 
 
 @dataclass(frozen=True)
@@ -292,6 +298,9 @@ class Workspace:
     power: PowerModel | None = None
     stations: tuple[Station, ...] = ()
     objective: str | None = None
+    #: issue 23: ``altitude: {min, max, resolution}`` as given, and the start's ``z``
+    altitude_band: Band | None = None
+    start_z: float | None = None
 
     def __post_init__(self) -> None:
         if self.min_resolution is None:
@@ -312,6 +321,30 @@ class Workspace:
             return f"grid.resolution {self.resolution:g}"
         return (f"the refined resolution {self.resolution:g} "
                 f"(grid.resolution {self.grid_resolution:g})")
+
+    @property
+    def is_3d(self) -> bool:
+        """True when the site gives a height (obstacle ``height``, line ``heights``, region
+        ``z``) or an ``altitude: {min, max, resolution}`` band."""
+        return (self.altitude_band is not None
+                or any(o.height is not None or o.heights is not None
+                       for o in self.obstacles + self.unknown)
+                or any(r.z is not None or bool(r.z_profile) for r in self.regions))
+
+    @property
+    def band(self) -> Band | None:
+        """The flight band of a 3-D site (None on a 2-D site): ``altitude`` as given, else
+        :func:`default_band`."""
+        if self.altitude_band is not None:
+            return self.altitude_band
+        return default_band(self) if self.is_3d else None
+
+    @property
+    def start3(self) -> tuple[float, float, float]:
+        """The start (x, y, z): ``start.z``, else the band's bottom (0 on a 2-D site)."""
+        band = self.band
+        z = self.start_z if self.start_z is not None else band.min if band else 0.0
+        return (self.start[0], self.start[1], float(z))
 
     @property
     def aps(self) -> list[str]:
@@ -338,6 +371,29 @@ class Workspace:
         """The grid's cell counts (nx, ny)."""
         xmin, ymin, xmax, ymax = self.bounds
         return (round((xmax - xmin) / self.resolution), round((ymax - ymin) / self.resolution))
+
+
+def site_top(ws: Workspace) -> float:
+    """The top of the tallest thing of a site (metres): obstacle tops, conductor
+    attachments with their wires, region bands; 0 for none."""
+    tops = [0.0]
+    for o in ws.obstacles + ws.unknown:
+        if o.height is not None:
+            tops.append(o.height)
+        if o.heights is not None:
+            tops.append(max(o.heights) + max(dz for _, dz in o.wires) + o.safety_radius)
+    tops += [r.z[1] for r in ws.regions if r.z is not None]
+    tops += [max(z for _, z in r.z_profile) + r.z_half for r in ws.regions if r.z_profile]
+    return max(tops)
+
+
+def default_band(ws: Workspace) -> Band:
+    """The band of a 3-D site without ``altitude: {min, max, resolution}``: layers
+    ``resolution`` = max(grid.resolution, 1 m) apart, from one layer above the ground to the
+    first at least two layers above the site's top (:func:`site_top`)."""
+    step = max(ws.grid_resolution or ws.resolution, 1.0)
+    layers = math.ceil(site_top(ws) / step) + 2
+    return Band(step, step * layers, step)
 
 
 #: Names Spot reads as its constants, never as a proposition
@@ -507,18 +563,20 @@ def _read_grid(r: _Reader, value, out: dict) -> None:
 
 
 def _read_start(r: _Reader, value, out: dict) -> None:
-    s = r.mapping(value, "start", ["x", "y", "theta"], required=["x", "y"])
+    s = r.mapping(value, "start", ["x", "y", "theta", "z"], required=["x", "y"])
     out["start"] = (
         r.number(s["x"], "start.x"),
         r.number(s["y"], "start.y"),
         r.number(s.get("theta", 0.0), "start.theta"),
     )
+    if "z" in s:
+        out["start_z"] = r.number(s["z"], "start.z", minimum=0)
 
 
 def _polygon_obstacle(r: _Reader, o: dict, where: str) -> PolygonObstacle:
     """An area obstacle, ``{name, polygon, safety_buffer[, radius]}``: the polygon collides,
     the buffer is its safety radius."""
-    r.mapping(o, where, ["name", "polygon", "safety_buffer", "radius", "known"],
+    r.mapping(o, where, ["name", "polygon", "safety_buffer", "radius", "known", "height"],
               required=["name", "polygon", "safety_buffer"])
     shape = _polygon(r, o["polygon"], f"{where}.polygon")
     radius = r.number(o.get("radius", POLYGON_RADIUS), f"{where}.radius", minimum=0,
@@ -526,9 +584,18 @@ def _polygon_obstacle(r: _Reader, o: dict, where: str) -> PolygonObstacle:
     buffer = r.number(o["safety_buffer"], f"{where}.safety_buffer")
     if buffer < radius:
         raise r.fail(f"{where}.safety_buffer", f"must be >= radius ({radius:g}), got {buffer:g}")
-    return PolygonObstacle.from_points(r.name(o["name"], f"{where}.name"),
+    area = PolygonObstacle.from_points(r.name(o["name"], f"{where}.name"),
                                        shapely.get_coordinates(shape.geometry.exterior),
                                        buffer, radius)
+    return _with_height(r, o, where, area)
+
+
+def _with_height(r: _Reader, item: dict, where: str, obstacle: Obstacle) -> Obstacle:
+    """The obstacle with its ``height`` (issue 23: the top above ground), if given."""
+    if "height" not in item:
+        return obstacle
+    return replace(obstacle, height=r.number(item["height"], f"{where}.height", minimum=0,
+                                             strict=True))
 
 
 def _read_obstacles(r: _Reader, value, out: dict) -> None:
@@ -543,7 +610,7 @@ def _read_obstacles(r: _Reader, value, out: dict) -> None:
                 out["unknown"] = out.get("unknown", ()) + (area,)
             continue
         o = r.mapping(item, where, ["name", "center", "radius", "safety_radius", "known",
-                                    "velocity"], required=["name", "center", "radius"])
+                                    "velocity", "height"], required=["name", "center", "radius"])
         radius = r.number(o["radius"], f"{where}.radius", minimum=0, strict=True)
         safety = r.number(o.get("safety_radius", radius), f"{where}.safety_radius")
         if safety < radius:
@@ -556,6 +623,7 @@ def _read_obstacles(r: _Reader, value, out: dict) -> None:
             velocity=(r.point(o["velocity"], f"{where}.velocity") if "velocity" in o
                       else (0.0, 0.0)),
         )
+        ob = _with_height(r, o, where, ob)
         if _known(r, o, where):
             obstacles.append(ob)
         else:
@@ -576,7 +644,7 @@ def _read_regions(r: _Reader, value, out: dict) -> None:
     shapes = ["disc", "rect", "polygon"]
     for k, item in enumerate(r.items(value, "regions")):
         where = f"regions[{k}]"
-        reg = r.mapping(item, where, ["name", *shapes, "velocity"], required=["name"])
+        reg = r.mapping(item, where, ["name", *shapes, "velocity", "z"], required=["name"])
         given = [s for s in shapes if s in reg]
         if len(given) != 1:
             raise r.fail(where, f"give exactly one shape of {', '.join(shapes)}")
@@ -597,8 +665,17 @@ def _read_regions(r: _Reader, value, out: dict) -> None:
             shape = Rect(lo, hi)
         velocity = (r.point(reg["velocity"], f"{where}.velocity") if "velocity" in reg
                     else (0.0, 0.0))
-        regions.append(Region(r.name(reg["name"], f"{where}.name"), shape, velocity))
+        z = _z_band(r, reg["z"], f"{where}.z") if "z" in reg else None
+        regions.append(Region(r.name(reg["name"], f"{where}.name"), shape, velocity, z=z))
     out["regions"] = out.get("regions", ()) + tuple(regions)
+
+
+def _z_band(r: _Reader, value, where: str) -> tuple[float, float]:
+    lo, hi = r.interval(value, where)
+    if lo < 0:
+        raise r.fail(where, f"the band starts below the ground ({lo:g} m); heights are "
+                     "metres above the ground")
+    return lo, hi
 
 
 def moving_warnings(ws: Workspace) -> list[str]:
@@ -628,7 +705,7 @@ def _read_lines(r: _Reader, value, out: dict) -> None:
     lines = []
     for k, item in enumerate(r.items(value, "lines")):
         where = f"lines[{k}]"
-        d = r.mapping(item, where, ["name", "points", "clearance", "known"],
+        d = r.mapping(item, where, ["name", "points", "clearance", "known", *_LINE_3D],
                       required=["name", "points", "clearance"])
         pts = [r.point(v, f"{where}.points[{i}]")
                for i, v in enumerate(r.items(d["points"], f"{where}.points"))]
@@ -638,11 +715,90 @@ def _read_lines(r: _Reader, value, out: dict) -> None:
         # a live conductor's minimum approach distance is never relaxed
         line = Obstacle(r.name(d["name"], f"{where}.name"), tuple(pts), clearance,
                         clearance, relaxable=False)
+        line = _line_3d(r, d, where, line)
         if _known(r, d, where):
             lines.append(line)
         else:
             out["unknown"] = out.get("unknown", ()) + (line,)
     out["obstacles"] = out.get("obstacles", ()) + tuple(lines)
+
+
+#: A line's keys of a 3-D site (issue 23).
+_LINE_3D = ["heights", "sag", "wires", "crossing"]
+
+
+def _line_3d(r: _Reader, d: dict, where: str, line: Obstacle) -> Obstacle:
+    """The line with its ``heights``, ``sag``, ``wires`` and ``crossing``, if given."""
+    given = [k for k in _LINE_3D if k in d]
+    if not given:
+        return line
+    if "heights" not in d:
+        raise r.fail(f"{where}.{given[0]}", "needs heights: the attachment height of every "
+                     "point, e.g. heights: [20, 22]")
+    n = len(line.core)
+    heights = [r.number(v, f"{where}.heights[{i}]", minimum=0, strict=True)
+               for i, v in enumerate(r.items(d["heights"], f"{where}.heights"))]
+    if len(heights) != n:
+        raise r.fail(f"{where}.heights", f"expected {n} heights, one per point, got "
+                     f"{len(heights)}")
+    sag = _read_sag(r, d.get("sag", 0.0), f"{where}.sag", n - 1)
+    wires = tuple(r.point(v, f"{where}.wires[{i}]")
+                  for i, v in enumerate(r.items(d.get("wires", [[0, 0]]), f"{where}.wires")))
+    if not wires:
+        raise r.fail(f"{where}.wires", "expected at least one offset [dy, dz]")
+    crossing = d.get("crossing", "forbidden")
+    if crossing not in ("forbidden", "allowed"):
+        raise r.fail(f"{where}.crossing", f"must be 'forbidden' or 'allowed', got "
+                     f"{_short(crossing)}")
+    line = replace(line, heights=tuple(heights), sag=sag, wires=wires, crossing=crossing)
+    _check_above_ground(r, where, line)
+    return line
+
+
+def _read_sag(r: _Reader, value, where: str, spans: int) -> tuple[tuple[float, float], ...]:
+    """``sag``: one value, one per span, ``[min, max]`` for every span, or one ``[min,
+    max]`` per span (a flat list as long as the spans is per span)."""
+    def one(v, at):
+        return r.number(v, at, minimum=0)
+
+    if not isinstance(value, list):
+        s = one(value, where)
+        return ((s, s),) * spans
+    if value and all(isinstance(v, list) for v in value):
+        if len(value) != spans:
+            raise r.fail(where, f"expected {spans} [min, max] pairs, one per span, got "
+                         f"{len(value)}")
+        pairs = [(one(lo, f"{where}[{i}][0]"), one(hi, f"{where}[{i}][1]"))
+                 for i, (lo, hi) in enumerate(r.point(v, f"{where}[{i}]")
+                                              for i, v in enumerate(value))]
+    elif len(value) == spans:
+        pairs = [(one(v, f"{where}[{i}]"),) * 2 for i, v in enumerate(value)]
+    elif len(value) == 2:
+        pairs = [(one(value[0], f"{where}[0]"), one(value[1], f"{where}[1]"))] * spans
+    else:
+        raise r.fail(where, f"expected one sag, {spans} (one per span), [min, max] or "
+                     f"{spans} [min, max] pairs, got {len(value)} values")
+    for i, (lo, hi) in enumerate(pairs):
+        if lo > hi:
+            raise r.fail(where, f"span {i}: [min, max] with min <= max, got [{lo:g}, {hi:g}]")
+    return tuple(pairs)
+
+
+def _check_above_ground(r: _Reader, where: str, line: Obstacle) -> None:
+    """Every wire's attachment and lowest point at the largest sag above the ground."""
+    core = line.core
+    for k in range(len(core) - 1):
+        for i, (dy, dz) in enumerate(line.wires):
+            h0, h1 = line.heights[k] + dz, line.heights[k + 1] + dz
+            low = min(h0, h1)
+            if low > 0:
+                low = float(catenary_points((*core[k], h0), (*core[k + 1], h1),
+                                            line.sag[k][1], 257)[:, 2].min())
+            if low < 0:
+                what = f"wires[{i}] " if len(line.wires) > 1 else ""
+                raise r.fail(f"{where}.sag" if min(h0, h1) > 0 else f"{where}.wires[{i}]",
+                             f"span {k}: the conductor {what}hangs {-low:.3g} m below the "
+                             "ground; lower the sag or raise the heights")
 
 
 def _read_inspections(r: _Reader, value, out: dict) -> None:
@@ -652,7 +808,7 @@ def _read_inspections(r: _Reader, value, out: dict) -> None:
 def _inspection_regions(r: _Reader, items: list, obstacles) -> tuple[Region, ...]:
     lines = {o.name: o for o in obstacles if o.is_line}
     regions = []
-    keys = ["name", "line", "from", "to", "standoff", "side", "width"]
+    keys = ["name", "line", "from", "to", "standoff", "side", "width", "offset", "z"]
     for k, item in enumerate(items):
         where = f"inspections[{k}]"
         d = r.mapping(item, where, keys, required=["name", "line", "standoff", "width"])
@@ -681,11 +837,40 @@ def _inspection_regions(r: _Reader, items: list, obstacles) -> tuple[Region, ...
             raise r.fail(where, f"the stretch is {stop - start:.3g} m, shorter than width {width}")
         band = Corridor(line.core, start, stop, standoff, width, side)
         shapes = {name: band, f"{name}_start": band.head(), f"{name}_end": band.tail()}
+        vertical = _corridor_z(r, d, where, line, width)
         for ap, shape in shapes.items():
             if ap != name:
                 r.name(ap, f"{where}.name (its '{ap[len(name):]}' part)")
-            regions.append(Region(ap, shape))
+            regions.append(Region(ap, shape, **vertical))
     return tuple(regions)
+
+
+def _corridor_z(r: _Reader, d: dict, where: str, line: Obstacle, width: float) -> dict:
+    """A corridor's altitude band (issue 23): ``z: [min, max]``, else (a line with heights)
+    ``width`` / 2 round the conductor at the mid-range sag plus ``offset``; none on a 2-D
+    line."""
+    if "z" in d:
+        if "offset" in d:
+            raise r.fail(f"{where}.offset", "give offset or z, not both")
+        return {"z": _z_band(r, d["z"], f"{where}.z")}
+    if line.heights is None:
+        if "offset" in d:
+            raise r.fail(f"{where}.offset", f"line '{line.name}' has no heights; give it "
+                         "heights (or the corridor z: [min, max])")
+        return {}
+    offset = r.number(d.get("offset", 0.0), f"{where}.offset")
+    profile, done = [], 0.0
+    for k in range(len(line.core) - 1):
+        lo, hi = line.sag[k]
+        pts = catenary_points((*line.core[k], line.heights[k]),
+                              (*line.core[k + 1], line.heights[k + 1]), (lo + hi) / 2, 65)
+        s = done + np.hypot(*(pts[:, :2] - pts[0, :2]).T)
+        profile += [(float(a), float(z) + offset) for a, z in zip(s, pts[:, 2])][k > 0:]
+        done = float(s[-1])
+    if min(z for _, z in profile) - width / 2 < 0:
+        raise r.fail(f"{where}.offset", "the corridor's band reaches below the ground; "
+                     "raise offset or reduce width")
+    return {"z_profile": tuple(profile), "z_half": width / 2}
 
 
 def _read_origin(r: _Reader, value, out: dict) -> None:
@@ -696,6 +881,18 @@ def _read_origin(r: _Reader, value, out: dict) -> None:
 
 
 def _read_altitude(r: _Reader, value, out: dict) -> None:
+    if isinstance(value, dict):  # issue 23: the flight band of a 3-D site
+        b = r.mapping(value, "altitude", ["min", "max", "resolution"],
+                      required=["min", "max", "resolution"])
+        lo = r.number(b["min"], "altitude.min", minimum=0)
+        hi = r.number(b["max"], "altitude.max", minimum=0)
+        step = r.number(b["resolution"], "altitude.resolution", minimum=0, strict=True)
+        if not lo < hi:
+            raise r.fail("altitude", f"expected min < max, got min {lo:g}, max {hi:g}")
+        if (hi - lo) / step > 100_000:
+            raise r.fail("altitude.resolution", f"{step:g} m makes more than 100000 layers")
+        out["altitude_band"] = Band(lo, hi, step)
+        return
     out["altitude"] = r.number(value, "altitude", minimum=0, strict=True)
 
 
@@ -823,8 +1020,13 @@ def _validate(r: _Reader, ws: Workspace) -> None:
     x, y, _ = ws.start
     if not (xmin <= x <= xmax and ymin <= y <= ymax):
         raise r.fail("start", f"({x:g}, {y:g}) is outside the bounds")
+    band = ws.band
+    if band is not None and ws.start_z is not None and not band.min <= ws.start_z <= band.max:
+        raise r.fail("start.z", f"{ws.start_z:g} m is outside the altitude band "
+                     f"[{band.min:g}, {band.max:g}]")
     for o in ws.obstacles + ws.unknown:
-        d = float(o.distance([(x, y)])[0])
+        d = (float(solid_of(o).distance([ws.start3])[0]) if ws.is_3d
+             else float(o.distance([(x, y)])[0]))
         if d < o.safety_radius:
             raise r.fail(
                 "start",

@@ -427,6 +427,14 @@ class Obstacle(Shape):
     #: metres per second the core moves at (issue 14: the time-varying barrier); ``core`` is
     #: where it is at t = 0
     velocity: tuple[float, float] = (0.0, 0.0)
+    #: issue 23 (3-D sites, :mod:`ltlplan.geometry.solids`): the top above ground (None:
+    #: unbounded, the 2-D obstacle); for a line, the attachment height per point, the sag
+    #: range (lo, hi) per span, the conductors' offsets (dy left, dz) and ``crossing``
+    height: float | None = None
+    heights: tuple[float, ...] | None = None
+    sag: tuple[tuple[float, float], ...] = ()
+    wires: tuple[tuple[float, float], ...] = ((0.0, 0.0),)
+    crossing: str = "forbidden"
 
     @property
     def moving(self) -> bool:
@@ -678,6 +686,12 @@ class Region:
     #: metres per second its shape moves at (a moving target, issue 14); the shape is where
     #: it is at t = 0
     velocity: tuple[float, float] = (0.0, 0.0)
+    #: issue 23: the altitude band [min, max] (None: every altitude); a corridor of a line
+    #: with heights has instead a band ``z_half`` round the centre heights ``z_profile``,
+    #: (metres along the line, centre z) pairs, interpolated
+    z: tuple[float, float] | None = None
+    z_profile: tuple[tuple[float, float], ...] = ()
+    z_half: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.shape, RegionShape):
@@ -709,7 +723,8 @@ class Region:
         if not self.moving:
             return self
         dx, dy = self.velocity[0] * t, self.velocity[1] * t
-        return Region(self.name, translated(self.shape, dx, dy))
+        return Region(self.name, translated(self.shape, dx, dy), z=self.z,
+                      z_profile=self.z_profile, z_half=self.z_half)
 
     @property
     def bounds(self) -> Box:
