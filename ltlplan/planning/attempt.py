@@ -163,6 +163,9 @@ def attempt(mission: Mission, planned: Workspace, grid_of: GridOf, relaxed: bool
     if lasso is None:
         return Attempt(grid, product, lasso, stats)
     progress("waypoints")
+    if grid.nz > 1:
+        return _finish3d(mission, planned, grid, (lasso, stats, product), relaxed, progress,
+                         tubed)
     q = mission.automaton.num_states
     prefix = _run_points(planned, grid, q, lasso.prefix, relaxed)
     suffix = _run_points(planned, grid, q, lasso.suffix, relaxed)
@@ -176,4 +179,37 @@ def attempt(mission: Mission, planned: Workspace, grid_of: GridOf, relaxed: bool
                                 path.prefix, path.cycle, required=mission.inflate,
                                 relaxed=relaxed, exempt=mission.targets, tube=tube,
                                 polarity=mission.polarity)
+    return Attempt(grid, product, lasso, stats, prefix, suffix, waypoints, verification)
+
+
+def _run_points3(ws: Workspace, grid: GridTS, num_q: int, states, relaxed: bool
+                 ) -> tuple[RunPoint, ...]:
+    from ltlplan.transys.grid3d import point_labels3
+
+    xyz = grid.points(np.asarray(states, dtype=np.int64) // num_q)
+    labels = point_labels3(ws, xyz, relaxed) if len(xyz) else []
+    return tuple(RunPoint(float(x), float(y), lbl, float(z))
+                 for (x, y, z), lbl in zip(xyz, labels))
+
+
+def _finish3d(mission: Mission, planned: Workspace, grid: GridTS, found: tuple,
+              relaxed: bool, progress: Progress, tubed: Workspace | None) -> Attempt:
+    """The waypoints and verification of a 3-D grid's lasso (``found``: lasso, stats,
+    product): voxel centres, 3-D shortcuts, the 3-D verification from the start's (x, y, z)."""
+    from ltlplan.paths.verify3d import verify_path3d
+    from ltlplan.paths.waypoints import run_waypoints3
+
+    lasso, stats, product = found
+    q = mission.automaton.num_states
+    prefix = _run_points3(planned, grid, q, lasso.prefix, relaxed)
+    suffix = _run_points3(planned, grid, q, lasso.suffix, relaxed)
+    waypoints = tuple(run_waypoints3(planned, [(p.x, p.y, p.z, p.labels) for p in prefix],
+                                     [(p.x, p.y, p.z, p.labels) for p in suffix], relaxed,
+                                     tubed))
+    progress("verification")
+    path = LassoPath.of(waypoints, mission.bare.start3, z=True)
+    tube = mission.inflate if mission.polarity is not None else 0.0
+    verification = verify_path3d(mission.bare, mission.formula, path, required=mission.inflate,
+                                 relaxed=relaxed, exempt=mission.targets, tube=tube,
+                                 polarity=mission.polarity)
     return Attempt(grid, product, lasso, stats, prefix, suffix, waypoints, verification)

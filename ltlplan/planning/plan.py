@@ -94,7 +94,7 @@ def _attempt(site: _Site, ws: Workspace, relaxed: bool, progress: Progress,
     read through the site's tube."""
     polarity = site.polarity if polarity is None else polarity
     tubed = replace(ws, regions=site.regions)
-    found = attempt(site.mission, ws, lambda r: build_grid(tubed, r, polarity), relaxed,
+    found = attempt(site.mission, ws, _grid_of(site, tubed, polarity), relaxed,
                     progress, tubed=tubed)
     deep: frozenset[str] = frozenset()
     while True:
@@ -107,11 +107,21 @@ def _attempt(site: _Site, ws: Workspace, relaxed: bool, progress: Progress,
         deep |= shallow
         tubed = replace(ws, regions=tube_regions(site.bare.regions, site.polarity,
                                                  site.inflate, deep))
-        again = attempt(site.mission, ws, lambda r, t=tubed: build_grid(t, r, polarity),
+        again = attempt(site.mission, ws, _grid_of(site, tubed, polarity),
                         relaxed, progress, tubed=tubed)
         if again.verified or again.lasso is None:
             return again if again.verified else found
         found = again
+
+
+def _grid_of(site: _Site, tubed: Workspace, polarity: dict[str, int]):
+    """The grid builder of an attempt on ``tubed``: the plane's, or on a 3-D site the
+    voxels' (:mod:`ltlplan.transys.grid3d`, the regions' z bands read through the tube)."""
+    if tubed.is_3d:
+        from ltlplan.transys.grid3d import build_grid3d
+
+        return lambda r: build_grid3d(tubed, r, polarity, tube=site.inflate)
+    return lambda r: build_grid(tubed, r, polarity)
 
 
 def optimal_run(grid: GridTS, automaton: Automaton, alpha: float = 1.0
@@ -276,7 +286,8 @@ def _stats(automaton: Automaton, product: Product | None, stats: SearchStats,
                     "cycle_searches": stats.cycle_searches},
         "grid": {"nx": grid.nx, "ny": grid.ny, "cells": grid.num_cells,
                  "cells_kept": grid.cells_kept,
-                 "resolution": grid.resolution, "connectivity": len(grid.moves) - 1},
+                 "resolution": grid.resolution, "connectivity": len(grid.moves) - 1,
+                 **({"nz": grid.nz, "layers": list(grid.layers)} if grid.nz > 1 else {})},
     }
 
 
@@ -402,6 +413,8 @@ def _flight_length(ws: Workspace, attempt: Attempt, laps: int) -> float | None:
     path)."""
     if attempt.lasso is None or not attempt.waypoints:
         return None
+    if attempt.grid.nz > 1:  # climbs are flown too
+        return LassoPath.of(attempt.waypoints, ws.start3, laps, z=True).length()
     return LassoPath.of(attempt.waypoints, ws.start[:2], laps).length()
 
 

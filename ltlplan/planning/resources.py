@@ -78,6 +78,16 @@ def available_bytes() -> int:
         return 2**63 - 1
 
 
+def _layers(ws: Workspace) -> int:
+    """The altitude layers of a 3-D site's grid (1 on a 2-D site)."""
+    return len(ws.band.layers) if ws.is_3d else 1
+
+
+def _layer_words(ws: Workspace) -> str:
+    layers = _layers(ws)
+    return f" x {layers} layers" if layers > 1 else ""
+
+
 def _common_divisor(a: float, b: float) -> Fraction:
     fa, fb = Fraction(a).limit_denominator(10**6), Fraction(b).limit_denominator(10**6)
     return Fraction(math.gcd(fa.numerator * fb.denominator, fb.numerator * fa.denominator),
@@ -101,7 +111,7 @@ def finest_fitting_resolution(ws: Workspace, num_q: int, budget: int,
     ex, ey = xmax - xmin, ymax - ymin
 
     def fits(res: float) -> bool:
-        cells = round(ex / res) * round(ey / res)
+        cells = round(ex / res) * round(ey / res) * _layers(ws)
         return estimate_bytes(cells, num_q, ws.connectivity, relaxed) <= budget
 
     def divides(res: float) -> bool:
@@ -110,7 +120,7 @@ def finest_fitting_resolution(ws: Workspace, num_q: int, budget: int,
     # no finer than the cheaper search's bytes per cell allow
     per_cell = min(estimate_bytes(1, num_q, ws.connectivity, True),
                    _IMPLICIT_BYTES_PER_CELL + num_q * _state_bytes(num_q, 1))
-    finest = math.sqrt(ex * ey * per_cell / budget)
+    finest = math.sqrt(ex * ey * _layers(ws) * per_cell / budget)
     # a round number (1, 2, 2.5 or 5 times a power of ten) when one divides the bounds
     for exponent in range(math.floor(math.log10(finest)), math.ceil(math.log10(max(ex, ey))) + 1):
         for mantissa in (1.0, 2.0, 2.5, 5.0):
@@ -137,7 +147,7 @@ def check_resources(ws: Workspace, num_q: int, max_memory: int | None = None,
     more memory than there is (by the search the planner uses there; ``relaxed``: the
     relaxed search's CSR product)."""
     nx, ny = ws.shape
-    cells = nx * ny
+    cells = nx * ny * _layers(ws)  # a 3-D site's voxels
     need = estimate_bytes(cells, num_q, ws.connectivity, relaxed)
     budget = available_bytes() if max_memory is None else max_memory
     if need <= budget:
@@ -154,6 +164,6 @@ def check_resources(ws: Workspace, num_q: int, max_memory: int | None = None,
         advice = (f"grid.resolution {quick:g} fits and plans in seconds ({qx} x {qy} cells"
                   f"{finest})")
     raise InputError(
-        f"{ws.path}: grid.resolution: {nx} x {ny} = {cells:.3g} cells need about "
+        f"{ws.path}: grid.resolution: {nx} x {ny}{_layer_words(ws)} = {cells:.3g} cells need about "
         f"{need / 2**30:.3g} GiB to plan with an automaton of {num_q} states, more than the "
         f"{budget / 2**30:.3g} GiB available; {advice} (or set --max-memory)")

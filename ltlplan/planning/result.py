@@ -40,9 +40,14 @@ class RunPoint:
     x: float
     y: float
     labels: tuple[str, ...]
+    #: the voxel's altitude on a 3-D site (None on a plane grid: no ``z`` key)
+    z: float | None = None
 
     def to_dict(self) -> dict:
-        return {"x": self.x, "y": self.y, "labels": list(self.labels)}
+        out = {"x": self.x, "y": self.y, "labels": list(self.labels)}
+        if self.z is not None:
+            out["z"] = self.z
+        return out
 
 
 @dataclass(frozen=True)

@@ -242,8 +242,15 @@ def mask_cuts(grid: GridTS, aps) -> list[str]:
     from scipy import ndimage  # here: ndimage costs check a tenth of a second at start-up
 
     eight = any(di and dj for di, dj, _ in grid.moves)
-    parts, _ = ndimage.label(grid.kept.reshape(grid.ny, grid.nx),
-                             structure=np.ones((3, 3)) if eight else None)
+    if grid.nz > 1:  # the voxels' moves as the structure of their neighbourhood
+        structure = np.zeros((3, 3, 3))
+        for (di, dj, _), dk in zip(grid.moves, grid.move_dk):
+            structure[dk + 1, dj + 1, di + 1] = 1
+        parts, _ = ndimage.label(grid.kept.reshape(grid.nz, grid.ny, grid.nx),
+                                 structure=structure)
+    else:
+        parts, _ = ndimage.label(grid.kept.reshape(grid.ny, grid.nx),
+                                 structure=np.ones((3, 3)) if eight else None)
     parts = parts.ravel()
     mine = parts == parts[grid.start]
     cuts = []
