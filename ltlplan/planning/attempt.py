@@ -196,7 +196,7 @@ def _finish3d(mission: Mission, planned: Workspace, grid: GridTS, found: tuple,
               relaxed: bool, progress: Progress, tubed: Workspace | None) -> Attempt:
     """The waypoints and verification of a 3-D grid's lasso (``found``: lasso, stats,
     product): voxel centres, 3-D shortcuts, the 3-D verification from the start's (x, y, z)."""
-    from ltlplan.paths.verify3d import verify_path3d
+    from ltlplan.paths.verify3d import verify_lasso3d
     from ltlplan.paths.waypoints import run_waypoints3
 
     lasso, stats, product = found
@@ -207,9 +207,10 @@ def _finish3d(mission: Mission, planned: Workspace, grid: GridTS, found: tuple,
                                      [(p.x, p.y, p.z, p.labels) for p in suffix], relaxed,
                                      tubed))
     progress("verification")
-    path = LassoPath.of(waypoints, mission.bare.start3, z=True)
+    path = LassoPath.of(waypoints, z=True)
     tube = mission.inflate if mission.polarity is not None else 0.0
-    verification = verify_path3d(mission.bare, mission.formula, path, required=mission.inflate,
-                                 relaxed=relaxed, exempt=mission.targets, tube=tube,
-                                 polarity=mission.polarity)
+    verification = verify_lasso3d(mission.bare, mission.formula, mission.bare.start3,
+                                  path.prefix, path.cycle, required=mission.inflate,
+                                  relaxed=relaxed, exempt=mission.targets, tube=tube,
+                                  polarity=mission.polarity)
     return Attempt(grid, product, lasso, stats, prefix, suffix, waypoints, verification)

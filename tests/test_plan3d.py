@@ -1,0 +1,173 @@
+"""Planning on 3-D sites, and 2-D sites planned exactly as before.
+
+- 2-D sites: a handful of shipped workspaces give the same plan JSON (timings aside) and the
+  same mission files, byte for byte, as the code before altitude (digests recorded from
+  commit 68fbc1f).
+- A 2 m hedge across the map is flown over at the lowest layer whose voxels clear it by the
+  radius in force (computed here from the layers, the hedge's top and the radius), a 40 m
+  tower is flown round.
+- A line across the whole map: 2-D infeasible; 3-D feasible with ``crossing: allowed``,
+  infeasible with ``forbidden``; every segment of the written mission (read back from the
+  ``.plan`` with :mod:`json` and the geodetic formulas here) keeps the line's clearance
+  from the conductor, a catenary sampled densely here from its own equation.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from scipy.optimize import brentq
+
+from ltlplan.planning.plan import plan
+from ltlplan.workspace import workspace_from_dict
+
+ROOT = Path(__file__).resolve().parent.parent
+#: sha256 (16 hex digits) of each plan's JSON without ``timings``, sorted keys, and of the
+#: files ``plan workspaces/towers.yaml -o m.SUFFIX`` wrote, at commit 68fbc1f
+BEFORE = {
+    "paper_fig1": "275d0d1dd487b0d7",
+    "towers": "c2fd41b86a32f927",
+    "powerline": "1d158602e2273c84",
+    "patrol3": "51417daa1ac05be2",
+    "substation": "503e7ca7b5e55f24",
+    "towers.plan": "5d9717b746faa45c",
+    "towers.waypoints": "3f202b6d31f85686",
+    "towers.geojson": "b6d3cfaa816f54ed",
+    "towers.kml": "cd93796f207e42c9",
+    "towers.csv": "8ca370ee75414f8b",
+}
+
+
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+@pytest.mark.parametrize("name", ["paper_fig1", "towers", "powerline", "patrol3",
+                                  "substation"])
+def test_2d_plans_unchanged(cli, name: str) -> None:
+    run = cli("plan", ROOT / "workspaces" / f"{name}.yaml", "--json")
+    assert run.returncode == 0, run.stderr
+    data = json.loads(run.stdout)
+    data.pop("timings")
+    assert "z" not in data["waypoints"][0]
+    assert _digest(json.dumps(data, sort_keys=True).encode()) == BEFORE[name]
+
+
+def test_2d_mission_files_unchanged(cli, tmp_path) -> None:
+    for suffix in ("plan", "waypoints", "geojson", "kml", "csv"):
+        out = tmp_path / f"m.{suffix}"
+        run = cli("plan", ROOT / "workspaces" / "towers.yaml", "-o", out)
+        assert run.returncode == 0, run.stderr
+        assert _digest(out.read_bytes()) == BEFORE[f"towers.{suffix}"], suffix
+
+
+HEDGE = {
+    "bounds": {"x": [0, 24], "y": [0, 6]}, "grid": {"resolution": 1},
+    "start": {"x": 2.5, "y": 3.5, "z": 1},
+    "altitude": {"min": 1, "max": 8, "resolution": 1},
+    "obstacles": [{"name": "hedge", "polygon": [[11.5, -1], [12.5, -1], [12.5, 7], [11.5, 7]],
+                   "height": 2, "safety_buffer": 0.5}],
+    "regions": [{"name": "goal", "rect": {"min": [20, 2], "max": [24, 5]}}],
+}
+
+
+def _lowest_clearing_layer(layers, spacing: float, top: float, keep: float) -> float:
+    """The lowest layer whose voxels (its altitude +- spacing / 2) keep ``keep`` above
+    ``top``."""
+    return min(z for z in layers if z - spacing / 2 - top >= keep)
+
+
+def test_hedge_flown_over_at_the_lowest_clearing_layer() -> None:
+    r = plan(workspace_from_dict(HEDGE, "<hedge>"), "F goal & G !obs")
+    assert r.classification == "feasible" and r.verification.ok
+    keep = 0.5 + r.inflate
+    want = _lowest_clearing_layer(r.grid["layers"], 1.0, 2.0, keep)
+    zs = [w.z for w in r.waypoints]
+    assert max(zs) == want, (zs, want)
+    # the hedge spans the map: the path crosses its footprint, above it
+    assert min(w.x for w in r.waypoints) < 11.5 < 12.5 < max(w.x for w in r.waypoints)
+    assert json.loads(json.dumps(r.to_dict()))["waypoints"][0]["z"] == zs[0]
+
+
+def test_tower_flown_round() -> None:
+    site = {
+        "bounds": {"x": [0, 30], "y": [0, 20]}, "grid": {"resolution": 1},
+        "start": {"x": 2.5, "y": 10.5, "z": 5},
+        "altitude": {"min": 5, "max": 50, "resolution": 5},
+        "obstacles": [{"name": "tower", "center": [15, 10], "radius": 1, "safety_radius": 2,
+                       "height": 40}],
+        "regions": [{"name": "goal", "rect": {"min": [26, 8], "max": [30, 13]}}],
+    }
+    r = plan(workspace_from_dict(site, "<tower>"), "F goal & G !obs")
+    assert r.classification == "feasible" and r.verification.ok
+    assert max(w.z for w in r.waypoints) < 40  # never above the tower's top
+    pts = np.array([(2.5, 10.5)] + [(w.x, w.y) for w in r.waypoints])
+    for a, b in zip(pts[:-1], pts[1:]):  # round it in plan view
+        t = np.linspace(0, 1, 400)[:, None]
+        d = np.hypot(*((a + t * (b - a)) - (15, 10)).T).min()
+        assert d >= 2 - 1e-9
+
+
+CROSS = {
+    "bounds": {"x": [0, 40], "y": [0, 30]}, "grid": {"resolution": 1},
+    "origin": {"lat": 47.397742, "lon": 8.545594, "alt": 488.0},
+    "start": {"x": 5.5, "y": 5.5, "z": 2},
+    "altitude": {"min": 2, "max": 30, "resolution": 2},
+    "lines": [{"name": "line", "points": [[0, 15], [40, 15]], "clearance": 3,
+               "heights": [20, 20], "sag": 3, "crossing": "allowed"}],
+    "regions": [{"name": "goal", "rect": {"min": [30, 24], "max": [38, 29]}}],
+    "spec": "F goal & G !obs",
+}
+
+
+def _catenary(x0: float, x1: float, h: float, sag: float, n: int = 20001) -> np.ndarray:
+    """Points (n, 2) (x, z) of the catenary between two attachments at height h, its
+    lowest point ``sag`` below them mid-span: z = h - sag + a (cosh((x - m) / a) - 1)."""
+    half = (x1 - x0) / 2
+    a = brentq(lambda a: a * (math.cosh(half / a) - 1) - sag, 1e-3, 1e6)
+    x = np.linspace(x0, x1, n)
+    return np.column_stack([x, h - sag + a * (np.cosh((x - x0 - half) / a) - 1)])
+
+
+def _enu(lat: float, lon: float, origin: dict) -> tuple[float, float]:
+    """East, north metres of (lat, lon) from the origin (WGS-84 local tangent plane to
+    first order: ample over 50 m)."""
+    a, f = 6378137.0, 1 / 298.257223563
+    e2 = f * (2 - f)
+    phi = math.radians(origin["lat"])
+    n = a / math.sqrt(1 - e2 * math.sin(phi) ** 2)
+    m = n * (1 - e2) / (1 - e2 * math.sin(phi) ** 2)
+    return (math.radians(lon - origin["lon"]) * n * math.cos(phi),
+            math.radians(lat - origin["lat"]) * m)
+
+
+def test_line_across_the_map(cli, tmp_path) -> None:
+    flat = {k: v for k, v in CROSS.items() if k != "altitude"}
+    flat["start"] = {"x": 5.5, "y": 5.5}
+    flat["lines"] = [{"name": "line", "points": [[0, 15], [40, 15]], "clearance": 3}]
+    assert plan(workspace_from_dict(flat, "<2d>")).classification == "infeasible"
+    forbidden = {**CROSS, "lines": [{**CROSS["lines"][0], "crossing": "forbidden"}]}
+    assert plan(workspace_from_dict(forbidden, "<forbidden>")).classification == "infeasible"
+    site = tmp_path / "cross.yaml"
+    site.write_text(yaml.safe_dump(CROSS))
+    run = cli("plan", site, "-o", tmp_path / "m.plan", "--json")
+    assert run.returncode == 0, run.stderr
+    assert json.loads(run.stdout)["classification"] == "feasible"
+    items = json.loads((tmp_path / "m.plan").read_text())["mission"]["items"]
+    pts = [(*_enu(it["params"][4], it["params"][5], CROSS["origin"]), it["params"][6])
+           for it in items if it["command"] == 16]
+    pts = [(5.5, 5.5, 2.0)] + pts  # from the start, at its height
+    curve = _catenary(0.0, 40.0, 20.0, 3.0)
+    wire = np.column_stack([curve[:, 0], np.full(len(curve), 15.0), curve[:, 1]])
+    for a, b in zip(pts[:-1], pts[1:]):
+        a, b = np.asarray(a), np.asarray(b)
+        ab = b - a
+        t = np.clip(((wire - a) @ ab) / max(float(ab @ ab), 1e-12), 0, 1)
+        d = np.linalg.norm(wire - (a + t[:, None] * ab), axis=1).min()
+        assert d >= 3.0, (a, b, d)
