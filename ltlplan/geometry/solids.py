@@ -29,8 +29,19 @@ import shapely
 from scipy.optimize import brentq
 
 __all__ = [
-    "Band", "Curve", "Solid", "catenary_points", "conductor_curves", "line_sheets",
-    "region_depth", "segment_segment_distance", "solid_of", "solids_of", "span_sag",
+    "Band",
+    "Curve",
+    "Solid",
+    "band_depth",
+    "catenary_points",
+    "conductor_curves",
+    "line_sheets",
+    "region_depth",
+    "region_solid",
+    "segment_segment_distance",
+    "solid_of",
+    "solids_of",
+    "span_sag",
 ]
 
 #: The largest vertical gap between a conductor's polyline and its catenary that
@@ -219,12 +230,22 @@ class Sheet:
         pz = f[:, [0, 2]]
         n = len(self.t)
         step = self.length / (n - 1)
-        width = n - 1 if math.isinf(cutoff) else min(n - 1, math.ceil(2 * cutoff / step) + 2)
-        first = np.clip(np.floor((f[:, 0] - cutoff) / step), 0, n - 1 - width).astype(int)
         best = np.full(len(f), np.inf)
         near = np.zeros((len(f), 2))
-        for z in ([self.top] if self.flat else [self.top, self.bottom]):
-            _nearest_edges(pz, self.t, z, first, width, best, near)
+        # without a cut-off, growing windows: most points are settled by a few edges
+        reach = min(cutoff, 8 * step)
+        todo = np.arange(len(f))
+        while len(todo):
+            width = n - 1 if math.isinf(reach) else min(n - 1, math.ceil(2 * reach / step) + 2)
+            first = np.clip(np.floor((f[todo, 0] - reach) / step), 0, n - 1 - width)
+            b, q = np.full(len(todo), np.inf), np.zeros((len(todo), 2))
+            for z in ([self.top] if self.flat else [self.top, self.bottom]):
+                _nearest_edges(pz[todo], self.t, z, first.astype(int), width, b, q)
+            best[todo], near[todo] = b, q
+            if reach >= cutoff or width == n - 1:
+                break
+            todo = todo[b >= reach]
+            reach = min(cutoff, 4 * reach) if 4 * reach * 2 < self.length else cutoff
         inside = self.inside(f[:, 0], f[:, 2])
         capped = (best >= cutoff) & ~inside
         best = np.where(inside, 0.0, np.where(capped, cutoff, best))
@@ -256,25 +277,29 @@ def _nearest_edges(pz: np.ndarray, t: np.ndarray, z: np.ndarray, first: np.ndarr
                    width: int, best: np.ndarray, near: np.ndarray) -> None:
     """Lower ``best`` (and set ``near``) to each plane point's distance to the polyline
     (t, z) over the ``width`` edges from its ``first``, in place."""
-    a_all = np.column_stack([t[:-1], z[:-1]])
-    d_all = np.column_stack([np.diff(t), np.diff(z)])
+    at, az, dt, dz = t[:-1], z[:-1], np.diff(t), np.diff(z)
+    inv = 1.0 / (dt * dt + dz * dz)
+    whole = width == len(at)
     span = np.arange(width)
     chunk = max(1, _ELEMENTS // width)
     for lo in range(0, len(pz), chunk):
-        q = pz[lo:lo + chunk]
-        idx = first[lo:lo + chunk, None] + span
-        a, d = a_all[idx], d_all[idx]
-        rel = q[:, None, :] - a
-        s = np.clip(np.einsum("kij,kij->ki", rel, d) / np.einsum("kij,kij->ki", d, d), 0, 1)
-        gap = rel - s[..., None] * d
-        dist = np.sqrt(np.einsum("kij,kij->ki", gap, gap))
-        k = np.argmin(dist, axis=1)
-        rows = np.arange(len(q))
-        g = dist[rows, k]
-        sl = slice(lo, lo + len(q))
+        qt, qz = pz[lo:lo + chunk, :1], pz[lo:lo + chunk, 1:]
+        idx = slice(None) if whole else first[lo:lo + chunk, None] + span
+        et, ez, ed, eh, ei = at[idx], az[idx], dt[idx], dz[idx], inv[idx]
+        rt, rz = qt - et, qz - ez
+        s = np.clip((rt * ed + rz * eh) * ei, 0.0, 1.0)
+        gt, gz = rt - s * ed, rz - s * eh
+        d2 = gt * gt + gz * gz
+        k = np.argmin(d2, axis=1)
+        rows = np.arange(len(qt))
+        g = np.sqrt(d2[rows, k])
+        sk = s[rows, k]
+        ct = (np.broadcast_to(et, d2.shape)[rows, k] + sk * np.broadcast_to(ed, d2.shape)[rows, k])
+        cz = (np.broadcast_to(ez, d2.shape)[rows, k] + sk * np.broadcast_to(eh, d2.shape)[rows, k])
+        sl = slice(lo, lo + len(qt))
         closer = g < best[sl]
         best[sl] = np.where(closer, g, best[sl])
-        near[sl] = np.where(closer[:, None], (a + s[..., None] * d)[rows, k], near[sl])
+        near[sl] = np.where(closer[:, None], np.column_stack([ct, cz]), near[sl])
 
 
 def _span_stations(length: float, h0: float, h1: float, sags) -> tuple[np.ndarray, float]:
@@ -320,8 +345,8 @@ def conductor_curves(line) -> list[Curve]:
     >>> from ltlplan.geometry import Obstacle
     >>> line = Obstacle("l", ((0, 0), (100, 0)), 5.0, 5.0, heights=(20.0, 20.0),
     ...                 sag=((2.0, 4.0),))
-    >>> [round(float(c.points[:, 2].min()), 6) for c in conductor_curves(line)]
-    [18.0, 16.0]
+    >>> [(round(float(c.points[:, 2].min()), 2), c.error < 0.01) for c in conductor_curves(line)]
+    [(18.0, True), (16.0, True)]
     """
     return [Curve(poly, sheet.error) for sheet in line_sheets(line)
             for poly in sheet.polylines()]
@@ -355,6 +380,7 @@ def segment_segment_distance(p0, p1, q0, q1) -> np.ndarray:
     s = np.where(a > tiny, s, 0.0)
     t = np.where(e > tiny, (b * s + f) / np.maximum(e, tiny), 0.0)
     a_safe = np.maximum(a, tiny)
+    s = np.where(e > tiny, s, np.clip(-c / a_safe, 0.0, 1.0) * (a > tiny))
     low, high = t < 0, t > 1
     s = np.where(low & (a > tiny), np.clip(-c / a_safe, 0.0, 1.0), s)
     s = np.where(high & (a > tiny), np.clip((b - c) / a_safe, 0.0, 1.0), s)
@@ -605,16 +631,38 @@ def region_depth(region, points) -> np.ndarray:
     [1.0, -1.0, 1.0]
     """
     pts = _as3(points)
-    depth = -region.shape.distance_and_normal(pts[:, :2])[0]
+    return np.minimum(-region.shape.distance_and_normal(pts[:, :2])[0],
+                      band_depth(region, pts))
+
+
+def band_depth(region, points, half: float | None = None) -> np.ndarray:
+    """Return the signed depth of 3-D points (m, 3) in a region's z band alone (+inf
+    without one); ``half`` replaces a corridor's half-height.
+
+    >>> from ltlplan.geometry import Rect, Region
+    >>> band_depth(Region("g", Rect((0.0, 0.0), (4.0, 4.0)), z=(2.0, 6.0)), [[9, 9, 3]])
+    array([1.])
+    """
+    pts = _as3(points)
     if region.z is not None:
         lo, hi = region.z
-        return np.minimum(depth, np.minimum(pts[:, 2] - lo, hi - pts[:, 2]))
-    if region.z_profile:
-        s_at, z_at = np.asarray(region.z_profile, dtype=float).T
-        slope = float(np.abs(np.diff(z_at) / np.maximum(np.diff(s_at), 1e-12)).max())
-        line = shapely.LineString(region.shape.line)
-        s = shapely.line_locate_point(line, shapely.points(pts[:, :2]))
-        centre = np.interp(s, s_at, z_at)
-        gap = region.z_half - np.abs(pts[:, 2] - centre)
-        return np.minimum(depth, gap / math.hypot(1.0, slope))
-    return depth
+        return np.minimum(pts[:, 2] - lo, hi - pts[:, 2])
+    if not region.z_profile:
+        return np.full(len(pts), np.inf)
+    s_at, z_at = np.asarray(region.z_profile, dtype=float).T
+    slope = float(np.abs(np.diff(z_at) / np.maximum(np.diff(s_at), 1e-12)).max())
+    s = shapely.line_locate_point(_line_of(region.shape.line), shapely.points(pts[:, :2]))
+    gap = (region.z_half if half is None else half) - np.abs(pts[:, 2] - np.interp(s, s_at, z_at))
+    return gap / math.hypot(1.0, slope)
+
+
+_LINES: dict = {}
+
+
+def _line_of(points) -> shapely.LineString:
+    """The shapely line of a corridor's polyline, built once per polyline."""
+    key = tuple(points)
+    if key not in _LINES:
+        _LINES[key] = shapely.LineString(points)
+        shapely.prepare(_LINES[key])
+    return _LINES[key]
