@@ -6,8 +6,8 @@
 - A 2 m hedge across the map is flown over at the lowest layer whose voxels clear it by the
   radius in force (computed here from the layers, the hedge's top and the radius), a 40 m
   tower is flown round.
-- A line across the whole map: 2-D infeasible; 3-D feasible with ``crossing: allowed``,
-  infeasible with ``forbidden``; every segment of the written mission (read back from the
+- A line across the whole map, too low to pass under: 2-D infeasible; 3-D feasible with
+  ``crossing: allowed`` (over it), infeasible with ``forbidden``; every segment of the written mission (read back from the
   ``.plan`` with :mod:`json` and the geodetic formulas here) keeps the line's clearance
   from the conductor, a catenary sampled densely here from its own equation.
 """
@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 from pathlib import Path
@@ -91,7 +92,7 @@ def test_hedge_flown_over_at_the_lowest_clearing_layer() -> None:
     zs = [w.z for w in r.waypoints]
     assert max(zs) == want, (zs, want)
     # the hedge spans the map: the path crosses its footprint, above it
-    assert min(w.x for w in r.waypoints) < 11.5 < 12.5 < max(w.x for w in r.waypoints)
+    assert min(w.x for w in r.waypoints) < 11.5 and max(w.x for w in r.waypoints) > 12.5
     assert json.loads(json.dumps(r.to_dict()))["waypoints"][0]["z"] == zs[0]
 
 
@@ -108,7 +109,7 @@ def test_tower_flown_round() -> None:
     assert r.classification == "feasible" and r.verification.ok
     assert max(w.z for w in r.waypoints) < 40  # never above the tower's top
     pts = np.array([(2.5, 10.5)] + [(w.x, w.y) for w in r.waypoints])
-    for a, b in zip(pts[:-1], pts[1:]):  # round it in plan view
+    for a, b in itertools.pairwise(pts):  # round it in plan view
         t = np.linspace(0, 1, 400)[:, None]
         d = np.hypot(*((a + t * (b - a)) - (15, 10)).T).min()
         assert d >= 2 - 1e-9
@@ -120,7 +121,7 @@ CROSS = {
     "start": {"x": 5.5, "y": 5.5, "z": 2},
     "altitude": {"min": 2, "max": 30, "resolution": 2},
     "lines": [{"name": "line", "points": [[0, 15], [40, 15]], "clearance": 3,
-               "heights": [20, 20], "sag": 3, "crossing": "allowed"}],
+               "heights": [6, 6], "sag": 1, "crossing": "allowed"}],
     "regions": [{"name": "goal", "rect": {"min": [30, 24], "max": [38, 29]}}],
     "spec": "F goal & G !obs",
 }
@@ -130,7 +131,7 @@ def _catenary(x0: float, x1: float, h: float, sag: float, n: int = 20001) -> np.
     """Points (n, 2) (x, z) of the catenary between two attachments at height h, its
     lowest point ``sag`` below them mid-span: z = h - sag + a (cosh((x - m) / a) - 1)."""
     half = (x1 - x0) / 2
-    a = brentq(lambda a: a * (math.cosh(half / a) - 1) - sag, 1e-3, 1e6)
+    a = brentq(lambda a: a * (math.cosh(half / a) - 1) - sag, half / 50, 1e6)
     x = np.linspace(x0, x1, n)
     return np.column_stack([x, h - sag + a * (np.cosh((x - x0 - half) / a) - 1)])
 
@@ -163,11 +164,56 @@ def test_line_across_the_map(cli, tmp_path) -> None:
     pts = [(*_enu(it["params"][4], it["params"][5], CROSS["origin"]), it["params"][6])
            for it in items if it["command"] == 16]
     pts = [(5.5, 5.5, 2.0)] + pts  # from the start, at its height
-    curve = _catenary(0.0, 40.0, 20.0, 3.0)
+    # over the conductor: it hangs too low (5 m at mid-span, the band's floor 2 m) to pass under
+    assert max(p[2] for p in pts) > 6 + 3
+    curve = _catenary(0.0, 40.0, 6.0, 1.0)
     wire = np.column_stack([curve[:, 0], np.full(len(curve), 15.0), curve[:, 1]])
-    for a, b in zip(pts[:-1], pts[1:]):
+    for a, b in itertools.pairwise(pts):
         a, b = np.asarray(a), np.asarray(b)
         ab = b - a
         t = np.clip(((wire - a) @ ab) / max(float(ab @ ab), 1e-12), 0, 1)
         d = np.linalg.norm(wire - (a + t[:, None] * ab), axis=1).min()
         assert d >= 3.0, (a, b, d)
+
+
+@pytest.mark.parametrize("suffix", ["waypoints", "geojson", "kml", "csv", "json", "kmz"])
+def test_3d_mission_files_carry_each_altitude(cli, tmp_path, suffix: str) -> None:
+    """Every format writes each waypoint at its own height (read back here: WPL's alt
+    column, GeoJSON's third coordinate less the origin's altitude, ...) and the file is
+    written at all (the project reads it back and verifies it in 3-D before it keeps it)."""
+    site = tmp_path / "cross.yaml"
+    site.write_text(yaml.safe_dump(CROSS))
+    out = tmp_path / f"m.{suffix}"
+    run = cli("plan", site, "-o", out, "--json")
+    assert run.returncode == 0, run.stderr
+    zs = [w["z"] for w in json.loads(run.stdout)["waypoints"]]
+    ground = CROSS["origin"]["alt"]
+    if suffix == "waypoints":
+        rows = [r.split("\t") for r in out.read_text().splitlines()[1:]]
+        got = [float(r[10]) for r in rows if r[3] == "16" and r[2] == "3"]
+    elif suffix == "geojson":
+        feats = json.loads(out.read_text())["features"]
+        got = [f["geometry"]["coordinates"][2] - ground for f in feats
+               if f["properties"]["role"] == "waypoint"]
+    elif suffix == "kml":
+        import re
+
+        marks = re.findall(r"<Folder>.*</Folder>", out.read_text(), re.DOTALL)[0]
+        got = [float(c.split(",")[2]) - ground
+               for c in re.findall(r"<coordinates>([^<]+)</coordinates>", marks)]
+    elif suffix == "csv":
+        import csv
+
+        got = [float(r["z"]) for r in csv.DictReader(out.read_text().splitlines())]
+    elif suffix == "json":
+        got = [w["z"] for w in json.loads(out.read_text())]
+    else:
+        import re
+        import zipfile
+
+        text = zipfile.ZipFile(out).read("wpmz/waylines.wpml").decode()
+        got = [float(v) for v in re.findall(r"<wpml:executeHeight>([^<]+)<", text)]
+        assert got and set(got) <= set(zs) and max(got) == max(zs)
+        return
+    assert got == pytest.approx(zs, abs=1e-3)
+    assert max(zs) > min(zs)  # the plan climbs: the heights are the waypoints' own

@@ -133,7 +133,7 @@ def check_plan_file(ws: Workspace, fmt: str) -> None:
     if ws.origin is None:
         raise InputError(f"{ws.path}: origin: the '{fmt}' format needs `origin: {{lat, lon, "
                          "alt}` in the workspace (the geodetic origin of x=east, y=north)")
-    if ws.altitude is None:
+    if ws.altitude is None and not ws.is_3d:  # a 3-D plan's waypoints carry their own
         raise InputError(f"{ws.path}: altitude: the '{fmt}' format needs `altitude` (the "
                          "flight altitude above home, metres)")
 
@@ -253,7 +253,7 @@ def _flown_job(result: PlanResult, ending: Ending, laps: int, path, fmt: str = "
         raise InputError(f"{path}: not written: rounded to {LATLON_DECIMALS} decimals, {cause}")
     radii, notes = acceptance_radii(result, wps, way, laps, position_error_of(result))
     ending = replace(ending, waypoints=way)
-    spec = MissionSpec(ws.origin, ws.altitude, ws.start[:2], laps=laps, end=ending.kind,
+    spec = MissionSpec(ws.origin, export_altitude(ws), ws.start[:2], laps=laps, end=ending.kind,
                        cruise_speed=ws.vehicle.v_cruise, acceptances=radii,
                        obstacles=ws.obstacles, relaxed=result.relaxed)
     # the drawn path is the verified polyline through the waypoints, not the grid run
@@ -263,10 +263,43 @@ def _flown_job(result: PlanResult, ending: Ending, laps: int, path, fmt: str = "
     return job, [f"{path}: {w}" for w in (*flown.moved, *notes)]
 
 
+def export_altitude(ws: Workspace) -> float | None:
+    """The ``altitude`` of a site's mission files: the workspace's, or on a 3-D site the
+    start's z (the take-off climbs there; each waypoint is written at its own z)."""
+    return ws.start3[2] if ws.is_3d and ws.altitude is None else ws.altitude
+
+
 def mission_points(result: PlanResult, waypoints, ending: Ending, home) -> list:
     """The drawn path of a mission of ``waypoints``: home, them, back to the first suffix
-    one when the suffix is a loop, then the way home of ``ending``."""
+    one when the suffix is a loop, then the way home of ``ending`` (on a 3-D plan points
+    (x, y, z): from home at the take-off height, the way home at the last waypoint's)."""
+    if waypoints and waypoints[0].z is not None:
+        z = float(waypoints[-1].z)
+        start = (*home, export_altitude(result.workspace))
+        return replace(LassoPath.of(waypoints, start, z=True),
+                       home=tuple((*p, z) for p in ending.path.home)).vertices()
     return replace(LassoPath.of(waypoints, home), home=ending.path.home).vertices()
+
+
+def _check_altitudes(path, fmt: str, back, job: MissionJob) -> None:
+    """Raise :class:`InputError` when a 3-D plan's file, read back, does not put each point
+    at its own height above home (to 1 mm; KML's 3 decimals within 1 mm too)."""
+    from ltlplan.export.mission import altitude_of
+
+    spec = job.spec
+    if fmt == "kmz":
+        from ltlplan.export.wpml import sortie_of
+
+        meant = list(sortie_of(job.waypoints, spec, job.ending).heights)
+    else:
+        meant = [float(w.z) for w in job.waypoints]
+        if fmt not in ("csv", "json") and job.ending is not None:
+            last = altitude_of(job.waypoints[-1], spec)
+            meant += [last] * len(job.ending.path.home)
+    got = list(back.alts)
+    if len(got) != len(meant) or any(abs(a - b) > 1e-3 for a, b in zip(got, meant)):
+        raise InputError(f"{path}: not written: read back, its altitudes are not the "
+                         f"{len(meant)} written")
 
 
 def check_written(result: PlanResult, ending: Ending | None, path, fmt: str, text: str,
@@ -295,6 +328,8 @@ def check_written(result: PlanResult, ending: Ending | None, path, fmt: str, tex
             math.dist(a, b) > 1e-3 for a, b in zip(got, meant + way, strict=True)):
         raise InputError(f"{path}: not written: read back, its {len(got)} points are not the "
                          f"{len(meant) + len(way)} written")
+    if job.waypoints and job.waypoints[0].z is not None:
+        _check_altitudes(path, fmt, back, job)
     cause = mission_verifies(result, ending, moved_to(job.waypoints, back.waypoints),
                              back.way, laps)
     if cause is not None:

@@ -25,7 +25,10 @@ holds every obstacle as an exclusion circle or polygon (:func:`geofence`).
 
 Altitudes: the home row and ``plannedHomePosition`` carry the origin's altitude (AMSL); every
 other item is relative to home (MAV_FRAME_GLOBAL_RELATIVE_ALT). GeoJSON and KML carry AMSL
-(origin ``alt`` + ``altitude``).
+(origin ``alt`` + ``altitude``). A 3-D plan's waypoints carry their own ``z`` (metres above
+the ground, which is flat at home's altitude: above home): each is written at it (AMSL =
+origin ``alt`` + z in GeoJSON and KML), the take-off climbs to ``altitude`` (the start's z),
+and the way home and a loiter stay at the last waypoint's z.
 
 Uploading through MAVSDK rather than QGroundControl: QGC renumbers for PX4 (which keeps no
 home item) and lowers DO_JUMP's param1 by one. MAVSDK's ``.plan`` import drops home for PX4
@@ -190,6 +193,18 @@ def require_origin(spec: MissionSpec | None, fmt: str | None, source: str = "") 
     return spec.origin
 
 
+def altitude_of(w: Waypoint, spec: MissionSpec) -> float:
+    """The height above home a waypoint is written at: its own ``z`` (a 3-D plan's), else
+    the mission's ``altitude``.
+
+    >>> spec = MissionSpec(None, 30.0, (0.0, 0.0))
+    >>> altitude_of(Waypoint(0, 0, (), "prefix"), spec), altitude_of(
+    ...     Waypoint(0, 0, (), "prefix", z=12.5), spec)
+    (30.0, 12.5)
+    """
+    return spec.altitude if w.z is None else float(w.z)
+
+
 def _path(waypoints: Sequence[Waypoint]) -> LassoPath:
     if not waypoints:
         raise ValueError("a mission needs at least one waypoint")
@@ -222,6 +237,7 @@ def mission_items(
     way = ending.path.home if ending is not None else ()
 
     alt = spec.altitude
+    last_alt = altitude_of(waypoints[-1], spec)
 
     def at(k: int) -> tuple[float, float, float, float]:
         return (0.0, spec.radius(k), 0.0, NAN)  # no hold, its acceptance radius, no yaw
@@ -240,14 +256,15 @@ def mission_items(
     first_suffix_seq = len(items) + len(path.prefix)
     for k, (lat, lon) in enumerate(coords[:len(waypoints)]):
         items.append(MissionItem(CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT, at(k),
-                                 lat, lon, alt, role="waypoint", waypoint=k))
+                                 lat, lon, altitude_of(waypoints[k], spec), role="waypoint",
+                                 waypoint=k))
     if path.recurs and spec.laps > 1:
         items.append(MissionItem(CMD_DO_JUMP, FRAME_MISSION,
                                  (float(first_suffix_seq), float(spec.laps - 1), 0.0, 0.0),
                                  role="jump"))
     for k, (lat, lon) in enumerate(coords[len(waypoints):], start=len(waypoints)):
         items.append(MissionItem(CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT, at(k),
-                                 lat, lon, alt, role="return"))
+                                 lat, lon, last_alt, role="return"))
     last_lat, last_lon = coords[len(waypoints) - 1]
     if kind == "rtl":
         items.append(MissionItem(CMD_NAV_RETURN_TO_LAUNCH, FRAME_MISSION, role="rtl"))
@@ -256,7 +273,7 @@ def mission_items(
                                  last_lat, last_lon, 0.0, role="land"))
     else:
         items.append(MissionItem(CMD_NAV_LOITER_UNLIM, FRAME_GLOBAL_RELATIVE_ALT, _NO_YAW,
-                                 last_lat, last_lon, alt, role="loiter"))
+                                 last_lat, last_lon, last_alt, role="loiter"))
     return items
 
 
@@ -392,14 +409,17 @@ def wpl_text(items: Sequence[MissionItem], spec: MissionSpec) -> str:
 
 
 def _default_path(waypoints: Sequence[Waypoint], spec: MissionSpec) -> list[tuple[float, float]]:
+    if waypoints and waypoints[0].z is not None:  # a 3-D plan: from the take-off height
+        return replace(LassoPath.of(waypoints, z=True),
+                       start=(*spec.home_xy, spec.altitude)).vertices()
     return replace(_path(waypoints), start=spec.home_xy).vertices()
 
 
 def _dedupe(points) -> list[tuple[float, float]]:
     out: list[tuple[float, float]] = []
     for p in points:
-        q = (float(p[0]), float(p[1]))
-        if not (math.isfinite(q[0]) and math.isfinite(q[1])):
+        q = tuple(float(v) for v in p[:3])  # a 3-D path's points keep their z
+        if not all(math.isfinite(v) for v in q):
             raise ValueError(f"path point {p!r} is not finite")
         if not out or out[-1] != q:
             out.append(q)
@@ -407,13 +427,15 @@ def _dedupe(points) -> list[tuple[float, float]]:
 
 
 def _features(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy, fmt: str):
-    """Return (home, [(waypoint, lat, lon)], path [(lat, lon)]) for the map formats."""
+    """Return (home, [(waypoint, lat, lon)], path [(lat, lon, alt above home)]) for the map
+    formats (the path at ``spec.altitude`` but where its points carry their own z)."""
     origin = require_origin(spec, fmt)
     _path(waypoints)
     home = latlon(*spec.home_xy, origin)
     coords = latlon_many([(w.x, w.y) for w in waypoints], origin)
     path = _dedupe(_default_path(waypoints, spec) if path_xy is None else path_xy)
-    line = latlon_many(path, origin) if len(path) > 1 else []
+    line = latlon_many([p[:2] for p in path], origin) if len(path) > 1 else []
+    line = [(la, lo, p[2] if len(p) > 2 else spec.altitude) for (la, lo), p in zip(line, path)]
     return home, list(zip(waypoints, coords, strict=True)), line
 
 
@@ -449,7 +471,6 @@ def geojson_text(
     """
     (home_lat, home_lon), wps, path = _features(waypoints, spec, path_xy, "geojson")
     ground = spec.origin.alt
-    flight = ground + spec.altitude
     features = [{
         "type": "Feature",
         "geometry": {"type": "Point", "coordinates": [home_lon, home_lat, ground]},
@@ -457,23 +478,25 @@ def geojson_text(
                        "y": spec.home_xy[1], "alt_rel": 0.0},
     }]
     for k, (w, (lat, lon)) in enumerate(wps):
+        rel = altitude_of(w, spec)
         features.append({
             "type": "Feature",
-            "geometry": {"type": "Point", "coordinates": [lon, lat, flight]},
+            "geometry": {"type": "Point", "coordinates": [lon, lat, ground + rel]},
             "properties": {"name": f"waypoint {k}", "role": "waypoint", "index": k,
                            "labels": list(w.labels), "phase": w.phase,
-                           "x": float(w.x), "y": float(w.y), "alt_rel": spec.altitude},
+                           "x": float(w.x), "y": float(w.y), "alt_rel": rel},
         })
     if path:
         features.append({
             "type": "Feature",
             "geometry": {"type": "LineString",
-                         "coordinates": [[lon, lat, flight] for lat, lon in path]},
+                         "coordinates": [[lon, lat, ground + rel] for lat, lon, rel in path]},
             "properties": {"name": "path", "role": "path", "alt_rel": spec.altitude,
                            "margin_entries": [dict(m) for m in margins]},
         })
     if ending is not None:
         line = latlon_many(_ending_points(waypoints, ending), spec.origin)
+        flight = ground + altitude_of(waypoints[-1], spec)
         geometry = ({"type": "LineString", "coordinates": [[lo, la, flight] for la, lo in line]}
                     if len(line) > 1 else
                     {"type": "Point", "coordinates": [line[0][1], line[0][0], flight]})
@@ -558,7 +581,6 @@ def kml_text(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy=None,
     """
     (home_lat, home_lon), wps, path = _features(waypoints, spec, path_xy, "kml")
     ground = spec.origin.alt
-    flight = ground + spec.altitude
 
     def sub(parent, tag: str, text: str | None = None):
         el = ET.SubElement(parent, tag)
@@ -594,12 +616,13 @@ def kml_text(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy=None,
         placemark(folder, f"{k}: {labels}", f"waypoint {k} ({w.phase}); labels: {labels}",
                   {"index": str(k), "labels": ";".join(w.labels), "phase": w.phase,
                    "x": repr(float(w.x)), "y": repr(float(w.y))},
-                  "Point", [(lat, lon, flight)])
+                  "Point", [(lat, lon, ground + altitude_of(w, spec))])
     if path:
         placemark(doc, "path", "the planned path at the flight altitude",
                   {"role": "path", "margin_entries": _margin_text(margins)},
-                  "LineString", [(lat, lon, flight) for lat, lon in path])
+                  "LineString", [(lat, lon, ground + rel) for lat, lon, rel in path])
     if ending is not None:
+        flight = ground + altitude_of(waypoints[-1], spec)
         line = latlon_many(_ending_points(waypoints, ending), spec.origin)
         clearance = "" if ending.clearance is None else repr(float(ending.clearance))
         placemark(doc, "ending", ending.note,

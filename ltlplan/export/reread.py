@@ -42,6 +42,9 @@ class ReadBack:
     waypoints: tuple[Point2, ...]
     way: tuple[Point2, ...] = ()
     radii: tuple[float, ...] = ()
+    #: each point's altitude above home (metres), waypoints then way home, as the file
+    #: says it (AMSL formats less the origin's altitude); empty for CSV and JSON of a 2-D plan
+    alts: tuple[float, ...] = ()
 
 
 def _local(origin: Origin, latlon: Sequence[tuple[float, float]]) -> tuple[Point2, ...]:
@@ -52,7 +55,8 @@ def _qgc(text: str, origin: Origin, n: int) -> ReadBack:
     items = json.loads(text)["mission"]["items"]
     wps = [it["params"] for it in items if it["command"] == CMD_NAV_WAYPOINT]
     pts = _local(origin, [(p[4], p[5]) for p in wps])
-    return ReadBack(pts[:n], pts[n:], tuple(float(p[1]) for p in wps))
+    return ReadBack(pts[:n], pts[n:], tuple(float(p[1]) for p in wps),
+                    tuple(float(p[6]) for p in wps))
 
 
 def _wpl(text: str, origin: Origin, n: int) -> ReadBack:
@@ -69,7 +73,8 @@ def _wpl(text: str, origin: Origin, n: int) -> ReadBack:
     wps = [loader.wp(i) for i in range(1, loader.count())
            if loader.wp(i).command == CMD_NAV_WAYPOINT]
     pts = _local(origin, [(w.x, w.y) for w in wps])
-    return ReadBack(pts[:n], pts[n:], tuple(float(w.param2) for w in wps))
+    return ReadBack(pts[:n], pts[n:], tuple(float(w.param2) for w in wps),
+                    tuple(float(w.z) for w in wps))
 
 
 def _geojson(text: str, origin: Origin, n: int) -> ReadBack:
@@ -79,7 +84,8 @@ def _geojson(text: str, origin: Origin, n: int) -> ReadBack:
     ending = [f["geometry"] for f in features if f["properties"].get("role") == "ending"]
     way = ending[0]["coordinates"][1:] if ending and ending[0]["type"] == "LineString" else []
     return ReadBack(_local(origin, [(c[1], c[0]) for c in wps]),
-                    _local(origin, [(c[1], c[0]) for c in way]))
+                    _local(origin, [(c[1], c[0]) for c in way]),
+                    alts=tuple(float(c[2]) - origin.alt for c in [*wps, *way]))
 
 
 def _kml(text: str, origin: Origin, n: int) -> ReadBack:
@@ -88,15 +94,17 @@ def _kml(text: str, origin: Origin, n: int) -> ReadBack:
     ns = {"k": "http://www.opengis.net/kml/2.2"}
     root = etree.fromstring(text.encode("utf-8"))
 
-    def coords(el) -> list[tuple[float, float]]:
+    def coords(el) -> list[tuple[float, float, float]]:
         raw = el.findtext(".//k:coordinates", namespaces=ns).split()
-        return [(float(c.split(",")[1]), float(c.split(",")[0])) for c in raw]
+        return [(float(c.split(",")[1]), float(c.split(",")[0]), float(c.split(",")[2]))
+                for c in raw]
 
     wps = [coords(pm)[0] for pm in root.iterfind("k:Document/k:Folder/k:Placemark", ns)]
     ending = [pm for pm in root.iterfind("k:Document/k:Placemark", ns)
               if pm.findtext("k:name", namespaces=ns) == "ending"]
     way = coords(ending[0])[1:] if ending else []
-    return ReadBack(_local(origin, wps), _local(origin, way))
+    return ReadBack(_local(origin, [c[:2] for c in wps]), _local(origin, [c[:2] for c in way]),
+                    alts=tuple(c[2] - origin.alt for c in [*wps, *way]))
 
 
 def _kmz(data: bytes, origin: Origin, n: int) -> ReadBack:
@@ -110,18 +118,23 @@ def _kmz(data: bytes, origin: Origin, n: int) -> ReadBack:
     ns = {"k": "http://www.opengis.net/kml/2.2"}
     with zipfile.ZipFile(io.BytesIO(data)) as zf:
         root = etree.fromstring(zf.read("wpmz/waylines.wpml"))
-    raw = [pm.findtext("k:Point/k:coordinates", namespaces=ns).split(",")
-           for pm in root.iterfind(".//k:Placemark", ns)]
-    return ReadBack(_local(origin, [(float(c[1]), float(c[0])) for c in raw]))
+    marks = list(root.iterfind(".//k:Placemark", ns))
+    raw = [pm.findtext("k:Point/k:coordinates", namespaces=ns).split(",") for pm in marks]
+    wp = "{http://www.dji.com/wpmz/1.0.2}executeHeight"
+    return ReadBack(_local(origin, [(float(c[1]), float(c[0])) for c in raw]),
+                    alts=tuple(float(pm.findtext(wp)) for pm in marks))
 
 
 def _csv(text: str, origin, n: int) -> ReadBack:
-    rows = csv.DictReader(io.StringIO(text))
-    return ReadBack(tuple((float(r["x"]), float(r["y"])) for r in rows))
+    rows = list(csv.DictReader(io.StringIO(text)))
+    return ReadBack(tuple((float(r["x"]), float(r["y"])) for r in rows),
+                    alts=tuple(float(r["z"]) for r in rows if "z" in r))
 
 
 def _json(text: str, origin, n: int) -> ReadBack:
-    return ReadBack(tuple((float(w["x"]), float(w["y"])) for w in json.loads(text)))
+    rows = json.loads(text)
+    return ReadBack(tuple((float(w["x"]), float(w["y"])) for w in rows),
+                    alts=tuple(float(w["z"]) for w in rows if "z" in w))
 
 
 READERS = {"qgc": _qgc, "wpl": _wpl, "geojson": _geojson, "kml": _kml, "csv": _csv,

@@ -1,4 +1,4 @@
-"""Waypoint files: CSV (``x,y,labels,phase``) and JSON."""
+"""Waypoint files: CSV (``x,y,labels,phase``, with ``z`` after y on a 3-D plan) and JSON."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ from ltlplan.paths.waypoints import Waypoint
 
 
 def waypoints_csv(waypoints: Sequence[Waypoint]) -> str:
-    """Return the waypoints as CSV with header ``x,y,labels,phase`` (labels joined by ``;``).
+    """Return the waypoints as CSV with header ``x,y,labels,phase`` (labels joined by ``;``;
+    a 3-D plan's ``x,y,z,labels,phase``, z metres above the ground).
 
     >>> print(waypoints_csv([Waypoint(0.5, 1.0, ("a", "b"), "prefix")]).strip())
     x,y,labels,phase
@@ -19,6 +20,12 @@ def waypoints_csv(waypoints: Sequence[Waypoint]) -> str:
     """
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
+    if waypoints and waypoints[0].z is not None:  # a 3-D plan: x,y,z,labels,phase
+        out.writerow(["x", "y", "z", "labels", "phase"])
+        for w in waypoints:
+            out.writerow([repr(float(w.x)), repr(float(w.y)), repr(float(w.z)),
+                          ";".join(w.labels), w.phase])
+        return buf.getvalue()
     out.writerow(["x", "y", "labels", "phase"])
     for w in waypoints:
         out.writerow([repr(float(w.x)), repr(float(w.y)), ";".join(w.labels), w.phase])

@@ -149,6 +149,8 @@ class KmzSortie:
     points: tuple[tuple[float, float], ...]
     actions: Mapping[int, Sequence[WaypointAction]] = field(default_factory=dict)
     finish: str = "rtl"
+    #: each point's height above take-off (a 3-D plan's); empty: the mission altitude
+    heights: tuple[float, ...] = ()
 
 
 def place_actions(waypoints: Sequence[Waypoint], actions: Sequence[WaypointAction]
@@ -177,6 +179,8 @@ def sortie_of(waypoints: Sequence[Waypoint], spec: MissionSpec, ending: Ending |
     """Return the one sortie of a plan: the waypoints in flying order (the suffix unrolled
     ``spec.laps`` times, as the ``.plan``'s DO_JUMP flies it), then the ending's way home;
     each visit of a waypoint performs its ``actions``; consecutive repeats are merged."""
+    from ltlplan.export.mission import altitude_of
+
     if not waypoints:
         raise ValueError("a mission needs at least one waypoint")
     path = LassoPath.of(waypoints)
@@ -185,16 +189,22 @@ def sortie_of(waypoints: Sequence[Waypoint], spec: MissionSpec, ending: Ending |
     home = ending.path.home if ending is not None and kind == "rtl" else ()
     actions = actions or {}
     points: list[tuple[float, float]] = []
+    heights: list[float] = []
     acts: dict[int, list[WaypointAction]] = {}
     for k in order:
         p = (float(waypoints[k].x), float(waypoints[k].y))
-        if not points or points[-1] != p:
+        z = altitude_of(waypoints[k], spec)
+        if not points or points[-1] != p or heights[-1] != z:
             points.append(p)
+            heights.append(z)
         acts.setdefault(len(points) - 1, []).extend(actions.get(k, ()))
     for p in home:
         if points[-1] != tuple(p):
             points.append((float(p[0]), float(p[1])))
-    return KmzSortie(tuple(points), {k: v for k, v in acts.items() if v}, kind)
+            heights.append(heights[-1])
+    own = waypoints[0].z is not None  # a 3-D plan: each point at its own height
+    return KmzSortie(tuple(points), {k: v for k, v in acts.items() if v}, kind,
+                     tuple(heights) if own else ())
 
 
 # ================================================================ XML
@@ -338,21 +348,22 @@ def _placemarks(folder, sortie: KmzSortie, coords, m: _Mission, executable: bool
     facings = _facings(sortie.points)
     group_id = 0
     for k, (lat, lon) in enumerate(coords):
+        height = float(sortie.heights[k]) if sortie.heights else float(m.altitude)
         pm = _sub(folder, "Placemark", ns=KML_NS)
         point = _sub(pm, "Point", ns=KML_NS)
         _sub(point, "coordinates", f"{lon:.{LATLON_DECIMALS}f},{lat:.{LATLON_DECIMALS}f}",
              ns=KML_NS)
         _sub(pm, "index", k)
         if executable:
-            _fields(pm, [("executeHeight", float(m.altitude)), ("waypointSpeed", m.speed)])
+            _fields(pm, [("executeHeight", height), ("waypointSpeed", m.speed)])
             heading = _sub(pm, "waypointHeadingParam")
             _fields(heading, [("waypointHeadingMode", "followWayline"),
                               ("waypointHeadingPathMode", "followBadArc")])
             turn = _sub(pm, "waypointTurnParam")
             _fields(turn, [("waypointTurnMode", TURN_MODE), ("waypointTurnDampingDist", 0)])
         else:
-            _fields(pm, [("useGlobalHeight", 1), ("ellipsoidHeight", float(m.altitude)),
-                         ("height", float(m.altitude)), ("useGlobalSpeed", 1),
+            _fields(pm, [("useGlobalHeight", 0 if sortie.heights else 1),
+                         ("ellipsoidHeight", height), ("height", height), ("useGlobalSpeed", 1),
                          ("useGlobalHeadingParam", 1), ("useGlobalTurnParam", 1)])
         acts = sortie.actions.get(k, ())
         if _action_group(pm, group_id, k, acts, sortie.points[k], facings[k], m.drone):

@@ -175,16 +175,22 @@ def mission_verifies(result: PlanResult, ending: Ending | None, waypoints, way=(
     keep what the plan verified (its word by Spot, its clearance), or its ``ending`` (None:
     a file without one), or None when it keeps them."""
     ws = result.workspace
-    path = LassoPath.of(waypoints)
+    three = bool(waypoints) and waypoints[0].z is not None  # a 3-D plan's mission
+    path = LassoPath.of(waypoints, z=three)
     prefix, cycle = path.prefix, path.cycle
     if not cycle:  # waypoints moved onto the hover point: the mission hovers at its last
         prefix, cycle = prefix[:-1], prefix[-1:]
     polarity = spot_tool.polarities(spot_tool.parse_formula(result.formula))
     plan_check = result.verification
     required = inflation_of(result) if plan_check is None else plan_check.required
-    check = verify_lasso(ws, result.formula, ws.start[:2], prefix, cycle,
-                         required=required, relaxed=result.relaxed,
-                         exempt=targets_of(ws.obstacles, polarity))
+    if three:
+        from ltlplan.paths.verify3d import verify_lasso3d as verify
+        start = ws.start3
+    else:
+        verify, start = verify_lasso, ws.start[:2]
+    check = verify(ws, result.formula, start, prefix, cycle,
+                   required=required, relaxed=result.relaxed,
+                   exempt=targets_of(ws.obstacles, polarity))
     if plan_check is not None and plan_check.ok and not check.ok:
         return check.message()
     return None if ending is None else ending_holds(result, ending, waypoints, way, laps)

@@ -32,6 +32,7 @@ With no ending to write, the ending is ``none`` and no mission file is written
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -124,6 +125,8 @@ class _Judge:
     def __init__(self, result: PlanResult, inflate: float) -> None:
         ws = result.workspace
         self.ws = ws
+        #: a 3-D plan (waypoints with z): letters and clearances in 3-D, no way home yet
+        self.three = bool(result.waypoints) and result.waypoints[0].z is not None
         self.relaxed = bool(result.relaxed)
         self.inflate = float(inflate)
         self.aps = tuple(result.aps)
@@ -154,6 +157,13 @@ class _Judge:
 
     def clearances(self, points: Sequence[tuple[float, float]]) -> np.ndarray:
         """Per obstacle, the least distance from the polyline (or point) minus the radius."""
+        if self.three:
+            from ltlplan.geometry.solids import solid_of
+
+            pts = np.asarray(points, dtype=float).reshape(-1, 3)
+            legs = list(itertools.pairwise(pts)) or [(pts[0], pts[0])]
+            return np.array([min(solid_of(o).segment_distance(a, b) for a, b in legs)
+                             for o in self.kept]) - self.keep_out
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         geom = shapely.points(pts[0]) if len(pts) == 1 else shapely.linestrings(pts)
         return np.array([shapely.distance(geom, g) for g in self.geoms]) - self.keep_out
@@ -169,13 +179,23 @@ class _Judge:
     def clearance(self, points) -> float | None:
         """The least exact distance from the polyline to an obstacle minus its radius in
         force (:func:`~ltlplan.paths.verify.path_clearance`); None without obstacles."""
-        c = path_clearance(self.kept_ws, points)
+        if self.three:
+            from ltlplan.paths.verify3d import path_clearance3d
+
+            c = path_clearance3d(self.kept_ws, points)
+        else:
+            c = path_clearance(self.kept_ws, points)
         value = c.physical if self.relaxed else c.value
         return None if math.isinf(value) else float(value)
 
     def letters(self, points: Sequence[tuple[float, float]]) -> list[tuple[str, ...]]:
         """The exact letters along a polyline (:func:`~ltlplan.paths.verify.path_letters`),
         repeats collapsed."""
+        if self.three:
+            from ltlplan.paths.verify3d import path_letters3d
+
+            return [tuple(sorted(a)) for a in path_letters3d(self.ws, points,
+                                                             relaxed=self.relaxed)]
         return [tuple(sorted(a)) for a in path_letters(self.ws, points, relaxed=self.relaxed)]
 
     def letter_ok(self, letter) -> bool:
@@ -220,7 +240,12 @@ def _accepts(formula: str, prefix: tuple, cycle: tuple, aps: tuple) -> bool:
 
 def _mission_points(result: PlanResult, laps: int, home) -> list[tuple[float, float]]:
     """The mission's polyline up to the last waypoint of its final lap: home, the prefix,
-    the suffix ``laps`` times (once when it is a single point)."""
+    the suffix ``laps`` times (once when it is a single point); a 3-D plan's in (x, y, z),
+    from the start's height."""
+    if result.waypoints and result.waypoints[0].z is not None:
+        start = (*home[:2], result.workspace.start3[2])
+        return dedupe(LassoPath.of(result.waypoints, start, laps, z=True
+                                   ).vertices(close=False))[0]
     return dedupe(LassoPath.of(result.waypoints, home, laps).vertices(close=False))[0]
 
 
@@ -526,6 +551,9 @@ def _note(judge: _Judge, kind: str, laps: int, way, clearance, required: float, 
 def _try(judge: _Judge, kind: str, mission, home, required: float):
     """Return (way, clearance, None) for the ending ``kind`` when it keeps the conditions,
     else (None, None, the cause)."""
+    if kind == "rtl" and judge.three:
+        return None, None, ("a 3-D plan's way home is not planned yet (issue 23: land or "
+                            "loiter at the last waypoint)")
     return (_rtl(judge, mission, home, required) if kind == "rtl"
             else _at_last(judge, kind, mission, required))
 
@@ -612,11 +640,14 @@ def ending_holds(result: PlanResult, ending: Ending, waypoints, way, laps: int =
     endings are judged by, on the whole mission's word."""
     judge = _Judge(result, inflation_of(result) if inflate is None else inflate)
     home = (float(result.workspace.start[0]), float(result.workspace.start[1]))
-    mission = dedupe(LassoPath.of(waypoints, home, max(laps, 2)).vertices(close=False))[0]
+    if judge.three:
+        home = result.workspace.start3
+    mission = dedupe(LassoPath.of(waypoints, home, max(laps, 2), z=judge.three
+                                  ).vertices(close=False))[0]
     plan_clearance = judge.clearance(mission)
     required = (judge.inflate if plan_clearance is None
                 else max(0.0, min(judge.inflate, plan_clearance)))
-    mission = dedupe(LassoPath.of(waypoints, home, laps).vertices(close=False))[0]
+    mission = dedupe(LassoPath.of(waypoints, home, laps, z=judge.three).vertices(close=False))[0]
     judge.judge_whole(judge.letters(mission))
     points = [mission[-1], *map(tuple, way)] if ending.kind == "rtl" else [mission[-1]]
     clearance = judge.clearance(points)
