@@ -55,19 +55,25 @@ def _site(seed: int, connectivity: int = 8) -> dict:
             "obstacles": obstacles, "regions": regions}
 
 
-def _grid(data: dict, formula: str):
+def _grid(data: dict, formula: str, diagonal: bool = False):
     ws = workspace_from_dict(data, "<grid3d>")
     polarity = spot_tool.polarities(spot_tool.parse_formula(formula))
-    return ws, build_grid3d(ws, False, polarity)
+    return ws, build_grid3d(ws, False, polarity, diagonal=diagonal)
 
 
-def _brute_cost(grid, formula: str, alpha: float) -> float | None:
+def _steps(connectivity: int, diagonal: bool) -> list[tuple[int, int, int]]:
+    """The voxel moves: the plane's and straight up and down, or the 26-neighbourhood."""
+    every = [(di, dj, dk) for di, dj, dk in itertools.product((-1, 0, 1), repeat=3)
+             if connectivity == 8 or abs(di) + abs(dj) <= 1]
+    return [(di, dj, dk) for di, dj, dk in every if diagonal or dk == 0 or (di, dj) == (0, 0)]
+
+
+def _brute_cost(grid, formula: str, alpha: float, steps) -> float | None:
     """The optimal lasso cost over the voxel graph x Spot's automaton, by networkx."""
     aut = oracle.translate(formula)
     nx_, ny_, nz = grid.nx, grid.ny, grid.nz
     dz = grid.layers[1] - grid.layers[0]
     res = grid.resolution
-    steps = [(di, dj, dk) for di, dj, dk in itertools.product((-1, 0, 1), repeat=3)]
     acc = {q for q in range(aut.num_states()) if aut.state_is_accepting(q)}
     g = nx.DiGraph()
     for k, j, i in itertools.product(range(nz), range(ny_), range(nx_)):
@@ -103,10 +109,12 @@ def _brute_cost(grid, formula: str, alpha: float) -> float | None:
 @pytest.mark.parametrize("name", sorted(FORMULAS))
 def test_costs_equal_brute_force(seed: int, name: str) -> None:
     formula = FORMULAS[name]
-    _, grid = _grid(_site(seed), formula)
-    assert grid.nz >= 3 and len(grid.moves) == 27
+    diagonal, connectivity = seed % 2 == 1, 8 if seed < 2 else 4
+    _, grid = _grid(_site(seed, connectivity), formula, diagonal)
+    steps = _steps(connectivity, diagonal)
+    assert grid.nz >= 3 and len(grid.moves) == len(steps)
     automaton = buchi(formula)
-    want = _brute_cost(grid, formula, 1.0)
+    want = _brute_cost(grid, formula, 1.0, steps)
     for backend in ("implicit", "csr", "heap"):
         lasso, _, _ = find_lasso(backend, grid, automaton, 1.0)
         got = None if lasso is None else lasso.cost
@@ -148,11 +156,12 @@ def test_labels_conservative(seed: int) -> None:
                 assert hi[1] <= bmax[1] and z0 <= lo[2] and hi[2] <= z1, (v, name)
 
 
-def test_moves_are_the_26_neighbourhood() -> None:
-    moves, dk = moves3d(8, 2.0, 3.0)
-    steps = {(di, dj, k) for (di, dj, _), k in zip(moves, dk)}
-    assert steps == set(itertools.product((-1, 0, 1), repeat=3))
+@pytest.mark.parametrize("connectivity", [4, 8])
+@pytest.mark.parametrize("diagonal", [False, True])
+def test_moves(connectivity: int, diagonal: bool) -> None:
+    moves, dk = moves3d(connectivity, 2.0, 3.0, diagonal)
+    steps = [(di, dj, k) for (di, dj, _), k in zip(moves, dk)]
+    assert sorted(steps) == sorted(_steps(connectivity, diagonal)) and len(set(steps)) == len(steps)
     for (di, dj, w), k in zip(moves, dk):
         assert math.isclose(w, math.sqrt((2 * di) ** 2 + (2 * dj) ** 2 + (3 * k) ** 2))
-    four, _ = moves3d(4, 1.0, 1.0)
-    assert len(four) == 15 and moves[0] == (0, 0, 0.0) and dk[0] == 0
+    assert moves[0] == (0, 0, 0.0) and dk[0] == 0

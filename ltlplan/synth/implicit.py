@@ -613,6 +613,7 @@ class ImplicitBackend(ScalarBackend):
         self._hover = -1
         self._radius = math.inf
         self._cycle_arrays: tuple[np.ndarray, np.ndarray] | None = None
+        self._front: np.ndarray | None = None  # the prefix queue a deferred flood starts from
 
     @classmethod
     def of(cls, grid: GridTS, automaton: Automaton, product=None) -> ImplicitBackend:
@@ -623,7 +624,12 @@ class ImplicitBackend(ScalarBackend):
         self.dist = np.full(self.n, np.inf)
         self.pred = np.full(self.n, _UNSEEN, dtype=_index_dtype(self.n))
         self._hover, front = _prefix(t, self.initial, self.dist, self.pred)
-        if self._hover >= 0:
+        self._front = None
+        if self._hover >= 0 and t.nz > 1:
+            # a grid of layers: the flood (a third of the search at 10^7 voxels) only when a
+            # reversed search needs its fence; the statistics count what the prefix reached
+            self._front = front
+        elif self._hover >= 0:
             _flood_from(t, front, self.dist, self.pred)
         del front
         reached, reached_accepting = _count(self.dist, self.pred, t.nq, t.accepting)
@@ -645,6 +651,9 @@ class ImplicitBackend(ScalarBackend):
     def closing_bounds(self, candidates: np.ndarray, best: float | None, alpha: float):
         """The reversed search goes no farther than the largest budget any candidate has
         left (the radius, also the cap of the cycle searches' heuristic)."""
+        if self._front is not None:
+            _flood_from(self.t, self._front, self.dist, self.pred)
+            self._front = None
         if best is not None and alpha > 0:
             self._radius = float(np.max((best - self.dist[candidates]) / alpha))
         self._back, back_pred = _reverse(self.t, candidates, self._radius, self.dist,

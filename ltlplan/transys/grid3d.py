@@ -3,9 +3,12 @@
 
 Voxel ``k * nx * ny + c`` is plane cell c (:mod:`ltlplan.transys.grid`) at altitude
 ``band.layers[k]``: a closed box of half-widths (res / 2, res / 2, dz / 2), dz the layer
-spacing. The moves are the plane's (4 or 8) at the same layer, each of them also one layer
-up and one down (diagonal climbs), and straight up and down: with connectivity 8 the
-26-neighbourhood. Each move weighs its 3-D length.
+spacing. The moves are the plane's (4 or 8) at the same layer and straight up and down, each
+weighing its 3-D length: 11 moves with the hover at connectivity 8, against 27 for the
+26-neighbourhood (``diagonal``: each plane move also one layer up and one down), so the
+search relaxes 2.5 times fewer edges per voxel; the diagonal climbs the grid leaves out are
+flown all the same, the waypoints' 3-D line-of-sight shortcuts
+(:func:`~ltlplan.paths.waypoints.run_waypoints3`) straightening the grid's staircases.
 
 Labels, as on the plane (:class:`~ltlplan.transys.grid.GridTS`): an AP the formula only
 negates holds on every voxel some point of which is within its radius (3-D distance), an AP
@@ -43,18 +46,22 @@ from ltlplan.workspace import Workspace
 __all__ = ["build_grid3d", "labels3", "layer_of", "moves3d", "point_labels3", "voxel_mask"]
 
 
-def moves3d(connectivity: int, res: float, dz: float
+def moves3d(connectivity: int, res: float, dz: float, diagonal: bool = False
             ) -> tuple[tuple[tuple[int, int, float], ...], tuple[int, ...]]:
     """Return the moves (di, dj, 3-D length) and their layer steps: the hover, the plane's
-    moves, straight up and down, then each plane move one layer up and one down.
+    moves, straight up and down, then with ``diagonal`` each plane move one layer up and
+    one down.
 
-    >>> moves, dk = moves3d(4, 1.0, 1.0)
-    >>> len(moves), dk[:7], round(moves[-1][2] ** 2, 9)
-    (15, (0, 0, 0, 0, 0, 1, -1), 2.0)
+    >>> moves, dk = moves3d(4, 1.0, 2.0)
+    >>> len(moves), dk, moves[-1]
+    (7, (0, 0, 0, 0, 0, 1, -1), (0, 0, 2.0))
+    >>> moves, dk = moves3d(4, 1.0, 1.0, diagonal=True)
+    >>> len(moves), round(moves[-1][2] ** 2, 9)
+    (15, 2.0)
     """
     plane = _MOVES8 if connectivity == 8 else _MOVES4
     steps = ([(di, dj, 0) for di, dj in plane] + [(0, 0, 1), (0, 0, -1)]
-             + [(di, dj, dk) for di, dj in plane[1:] for dk in (1, -1)])
+             + [(di, dj, dk) for di, dj in plane[1:] for dk in (1, -1) if diagonal])
     moves = tuple((di, dj, math.sqrt((di * res) ** 2 + (dj * res) ** 2 + (dk * dz) ** 2))
                   for di, dj, dk in steps)
     return moves, tuple(dk for _, _, dk in steps)
@@ -194,15 +201,21 @@ def point_labels3(ws: Workspace, points, relaxed: bool = False) -> list[tuple[st
 def labels3(obstacles, regions, points, relaxed: bool = False) -> list[tuple[str, ...]]:
     """Return :func:`point_labels3` of these obstacles and regions only."""
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    out: list[set[str]] = [set() for _ in range(len(pts))]
+    columns: dict[str, np.ndarray] = {}
     for ob in obstacles:
         hit = solid_of(ob).distance(pts) < ob.keep_out(relaxed)
-        for k in np.flatnonzero(hit).tolist():
-            out[k] |= {ob.name, OBS}
+        columns[ob.name] = columns.get(ob.name, False) | hit
+        columns[OBS] = columns.get(OBS, False) | hit
     for region in regions:
-        for k in np.flatnonzero(region_depth(region, pts) >= 0).tolist():
-            out[k].add(region.name)
-    return [tuple(sorted(s)) for s in out]
+        columns[region.name] = columns.get(region.name, False) | (region_depth(region, pts) >= 0)
+    if not columns or not len(pts):
+        return [()] * len(pts)
+    aps = sorted(columns)
+    held = np.column_stack([np.broadcast_to(columns[ap], len(pts)) for ap in aps])
+    # one tuple per distinct row: tens of thousands of samples share a handful of letters
+    rows, inverse = np.unique(held, axis=0, return_inverse=True)
+    letters = [tuple(ap for ap, on in zip(aps, row) if on) for row in rows.tolist()]
+    return [letters[k] for k in inverse.ravel().tolist()]
 
 
 def _sparse3(ws: Workspace, vox: _Voxels, relaxed: bool, polarity: dict[str, int],
@@ -257,11 +270,12 @@ def voxel_mask(ws: Workspace, vox: _Voxels, buffer: float, start: int) -> np.nda
 
 
 def build_grid3d(ws: Workspace, relaxed: bool = False, polarity: dict[str, int] | None = None,
-                 tube: float = 0.0) -> GridTS:
+                 tube: float = 0.0, diagonal: bool = False) -> GridTS:
     """Return the 3-D grid transition system of a site with heights (``ws.band``'s layers;
-    see the module's docstring): :func:`~ltlplan.transys.grid.build_grid`'s arguments, and
-    the ``tube`` by which the regions' z bands are read (the plan shapes come through it
-    already, :func:`~ltlplan.geometry.labels.tube_regions`).
+    see the module's docstring): :func:`~ltlplan.transys.grid.build_grid`'s arguments, the
+    ``tube`` by which the regions' z bands are read (the plan shapes come through it
+    already, :func:`~ltlplan.geometry.labels.tube_regions`), and ``diagonal`` for the
+    26-neighbourhood.
 
     >>> from ltlplan.workspace import workspace_from_dict
     >>> ws = workspace_from_dict({"bounds": {"x": [0, 3], "y": [0, 1]},
@@ -289,7 +303,7 @@ def build_grid3d(ws: Workspace, relaxed: bool = False, polarity: dict[str, int] 
     if ws.mask_buffer is not None:
         kept = voxel_mask(ws, vox, ws.mask_buffer, start)
         label_sets = _apply_mask(kept, label_ids, label_sets)
-    moves, dk = moves3d(ws.connectivity, vox.res, vox.dz)
+    moves, dk = moves3d(ws.connectivity, vox.res, vox.dz, diagonal)
     nx, ny = ws.shape
     return GridTS(
         nx=nx, ny=ny, xmin=ws.bounds[0], ymin=ws.bounds[1], resolution=vox.res,
