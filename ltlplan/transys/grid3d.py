@@ -211,10 +211,14 @@ def labels3(obstacles, regions, points, relaxed: bool = False) -> list[tuple[str
     if not columns or not len(pts):
         return [()] * len(pts)
     aps = sorted(columns)
-    held = np.column_stack([np.broadcast_to(columns[ap], len(pts)) for ap in aps])
-    # one tuple per distinct row: tens of thousands of samples share a handful of letters
-    rows, inverse = np.unique(held, axis=0, return_inverse=True)
-    letters = [tuple(ap for ap, on in zip(aps, row) if on) for row in rows.tolist()]
+    # one tuple per distinct letter: tens of thousands of samples share a handful of them,
+    # coded as integers (bit k: the k-th AP; a row-wise unique sorts far slower)
+    code = np.zeros(len(pts), dtype=object if len(aps) > 62 else np.int64)
+    for k, ap in enumerate(aps):
+        code = code + np.broadcast_to(columns[ap], len(pts)).astype(np.int64) * (1 << k)
+    distinct, inverse = np.unique(code, return_inverse=True)
+    letters = [tuple(ap for k, ap in enumerate(aps) if int(c) >> k & 1)
+               for c in distinct.tolist()]
     return [letters[k] for k in inverse.ravel().tolist()]
 
 
