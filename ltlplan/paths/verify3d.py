@@ -140,15 +140,23 @@ def _band_interval(za: float, zb: float, lo: float, hi: float) -> Interval | Non
     """The parameter interval where z (linear from za to zb) lies in [lo, hi]."""
     if lo > hi:
         return None
-    if za == zb:
-        return (0.0, 1.0) if lo <= za <= hi else None
+    if abs(zb - za) <= 1e-12 * max(1.0, abs(za)):
+        return (0.0, 1.0) if lo <= (za + zb) / 2 <= hi else None
     t0, t1 = sorted(((lo - za) / (zb - za), (hi - za) / (zb - za)))
     t0, t1 = max(t0, 0.0), min(t1, 1.0)
     return (t0, t1) if t0 <= t1 else None
 
 
 def _intervals(ap: _Ap, a: np.ndarray, b: np.ndarray) -> list[Interval]:
-    """The parameter intervals of the leg ab where the AP holds."""
+    """The parameter intervals of the leg ab where the AP holds (ends within rounding of
+    the leg's ends snapped to them)."""
+    def snap(x: float) -> float:
+        return 0.0 if x < 1e-10 else 1.0 if x > 1 - 1e-10 else x
+
+    return [(snap(lo), snap(hi)) for lo, hi in _raw_intervals(ap, a, b)]
+
+
+def _raw_intervals(ap: _Ap, a: np.ndarray, b: np.ndarray) -> list[Interval]:
     length = float(np.linalg.norm(b - a))
     if ap.solid is not None:
         if ap.solid.segment_distance(a, b) >= ap.radius:
@@ -215,7 +223,9 @@ def _leg_letters(aps: list[_Ap], names: Sequence[str], a, b, read_end: bool
         held = set()
         for ap, iv in spans:
             open_ = ap.solid is not None
-            if any((lo < t < hi) if open_ else (lo <= t <= hi) for lo, hi in iv):
+            # an open zone's interval ends at a leg's end only where it holds there
+            if any((lo < t < hi or t == lo == 0.0 or t == hi == 1.0) if open_
+                   else (lo <= t <= hi) for lo, hi in iv):
                 held.add(ap.name)
         if any(ap.solid is not None and ap.name in held for ap in aps):
             held.add(OBS)

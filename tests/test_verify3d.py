@@ -1,0 +1,159 @@
+"""The 3-D verifier (issue 23): hand-built paths over a hedge and across a line, z bands,
+the tube, and the word against dense brute-force labels."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ltlplan.geometry import OBS
+from ltlplan.geometry.solids import region_depth, solids_of
+from ltlplan.paths.verify import Verification, word_accepted
+from ltlplan.paths.verify3d import path_letters3d, verify_lasso3d, verify_path3d
+from ltlplan.spec.automaton import buchi
+from ltlplan.workspace import workspace_from_dict
+
+SPEC = "G !obs & F goal"
+
+
+def _hedge_site():
+    return workspace_from_dict({
+        "bounds": {"x": [0, 20], "y": [0, 6]}, "grid": {"resolution": 1},
+        "start": {"x": 1, "y": 3},
+        "obstacles": [{"name": "hedge", "center": [10, 3], "radius": 0.5,
+                       "safety_radius": 0.5, "height": 2}],
+        "regions": [{"name": "goal", "rect": {"min": [18, 2], "max": [20, 4]}}]})
+
+
+def test_over_the_hedge_at_3m_verifies():
+    v = verify_path3d(_hedge_site(), SPEC, [(1, 3, 3), (19, 3, 3)])
+    assert isinstance(v, Verification)
+    assert v.ok and v.clearance == 0.5, v.message()
+
+
+def test_through_the_hedge_at_1m_fails_naming_it():
+    v = verify_path3d(_hedge_site(), SPEC, [(1, 3, 1), (19, 3, 1)])
+    assert not v.ok and not v.word and v.nearest == "hedge"
+    assert "hedge" in v.message() and "leg 0" in v.message()
+
+
+def test_the_automaton_and_spot_agree():
+    ws = _hedge_site()
+    aut = buchi(SPEC)
+    for z in (1.0, 3.0):
+        v = verify_path3d(ws, SPEC, [(1, 3, z), (19, 3, z)])
+        assert word_accepted(aut, *v.letters, ws.aps) == v.word
+
+
+def _line_site(crossing="allowed", goal_z=None):
+    goal = {"name": "goal", "rect": {"min": [15, 34], "max": [25, 40]}}
+    if goal_z:
+        goal["z"] = goal_z
+    return workspace_from_dict({
+        "bounds": {"x": [0, 40], "y": [0, 40]}, "grid": {"resolution": 1},
+        "start": {"x": 20, "y": 5, "z": 5},
+        "lines": [{"name": "span", "points": [[0, 20], [40, 20]], "clearance": 3,
+                   "heights": [15, 15], "sag": [1, 2], "crossing": crossing}],
+        "regions": [goal]})
+
+
+def _crossing(z):
+    return [(20, 5, 5), (20, 5, z), (20, 37, z)]
+
+
+def test_crossing_allowed_above_the_tube_passes():
+    v = verify_path3d(_line_site(), SPEC, _crossing(22))
+    assert v.ok, v.message()
+    # the sweep's top (sag 1) hangs at 14 m at mid-span: 8 m below the path
+    assert 8 - 0.01 <= v.clearance + 3 <= 8
+
+
+def test_crossing_under_the_line_passes_when_allowed():
+    assert verify_path3d(_line_site(), SPEC, _crossing(5)).ok
+
+
+def test_crossing_forbidden_fails():
+    v = verify_path3d(_line_site("forbidden"), SPEC, _crossing(22))
+    assert not v.ok and v.nearest == "span" and v.nearest_is_line
+    assert "line span's clearance" in v.message()
+
+
+def test_crossing_inside_the_tube_fails_naming_the_line():
+    v = verify_path3d(_line_site(), SPEC, _crossing(15))
+    assert not v.ok and v.nearest == "span" and v.clearance < 0
+
+
+def test_region_z_band_is_part_of_the_word():
+    ws = _line_site(goal_z=[5, 10])
+    assert not verify_path3d(ws, SPEC, _crossing(22)).word
+    assert verify_path3d(ws, SPEC, [*_crossing(22), (20, 37, 7)]).ok
+
+
+def test_tube_asserted_needs_depth_and_negated_keeps_away():
+    ws = _line_site(goal_z=[5, 10])
+    def path(z):  # down outside the goal, in at z
+        return [(20, 5, 5), (20, 5, 22), (20, 30, 22), (20, 30, z), (20, 37, z)]
+
+    assert verify_path3d(ws, SPEC, path(5.5)).ok
+    shallow = verify_path3d(ws, SPEC, path(5.5), tube=1.0, polarity={"goal": 1, OBS: -1})
+    assert not shallow.ok
+    deep = verify_path3d(ws, SPEC, path(7.5), tube=1.0,
+                         polarity={"goal": 1, OBS: -1})
+    assert deep.ok, deep.message()
+    away = "G !obs & G !goal"
+    over = [(20, 37, 10.5), (20, 30, 10.5)]  # 0.5 m above the goal's band
+    there = path(10.5)[1:4]
+    assert verify_lasso3d(ws, away, (20, 5, 5), there, over).ok
+    assert not verify_lasso3d(ws, away, (20, 5, 5), there, over, tube=1.0,
+                              polarity={"goal": -1, OBS: -1}).word
+
+
+def _brute_letters(ws, points, step=5e-3):
+    """Labels at dense samples along the polyline, repeats collapsed."""
+    solids = solids_of(ws)
+    pts = np.asarray(points, dtype=float)
+    samples = [pts[:1]]
+    for a, b in itertools.pairwise(pts):
+        n = int(np.ceil(np.linalg.norm(b - a) / step))
+        samples.append(a + np.linspace(0, 1, n + 1)[1:, None] * (b - a))
+    s = np.vstack(samples)
+    held = {o.name: o.distance(s) < o.safety_radius for o in solids}
+    held[OBS] = np.any(list(held.values()), axis=0)
+    for r in ws.regions:
+        held[r.name] = region_depth(r, s) >= 0
+    names = sorted(held)
+    rows = np.column_stack([held[n] for n in names])
+    out = []
+    for row in rows:
+        letter = frozenset(n for n, h in zip(names, row) if h)
+        if not out or out[-1] != letter:
+            out.append(letter)
+    return out
+
+
+def _mixed_site():
+    return workspace_from_dict({
+        "bounds": {"x": [0, 40], "y": [0, 40]}, "grid": {"resolution": 1},
+        "start": {"x": 2, "y": 2, "z": 2},
+        "obstacles": [
+            {"name": "hedge", "center": [10, 10], "radius": 1.5, "height": 2},
+            {"name": "shed", "polygon": [[20, 5], [30, 5], [28, 14], [22, 12]],
+             "safety_buffer": 1, "height": 4}],
+        "lines": [{"name": "span", "points": [[0, 25], [40, 28]], "clearance": 3,
+                   "heights": [14, 16], "sag": [1, 3], "crossing": "allowed"}],
+        "regions": [{"name": "a", "disc": {"center": [10, 30], "radius": 5}, "z": [3, 9]},
+                    {"name": "b", "rect": {"min": [25, 25], "max": [38, 38]}}]})
+
+
+points3 = st.tuples(st.floats(0, 40), st.floats(0, 40), st.floats(0, 20))
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(st.lists(points3, min_size=2, max_size=4))
+def test_word_matches_dense_labels(points):
+    ws = _mixed_site()
+    exact = path_letters3d(ws, points)
+    assert exact == _brute_letters(ws, points)
