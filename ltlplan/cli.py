@@ -799,11 +799,14 @@ class _Origin(click.ParamType):
 @click.option("--station", "stations", type=_Origin(), multiple=True,
               help="A landing site for battery swaps, LAT,LON (repeatable; the start is "
                    "always one).")
+@click.option("--3d", "three_d", is_flag=True, help="A 3-D site: tower tops (OSM height, "
+              "else by voltage), attachment heights, sags and a flight band (README: "
+              "Altitude).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @_with(_global_flags)
 @_guarded
 def import_(files, output, origin, altitude, resolution, clearances, standoff, width,
-            map_file, drone, stations, as_json):
+            map_file, drone, stations, as_json, three_d=False):
     """Make a workspace from OpenStreetMap (.osm, Overpass JSON), GeoJSON or KML files."""
     from ltlplan.export.files import check_output
     from ltlplan.gis import import_site, write_site
@@ -814,9 +817,14 @@ def import_(files, output, origin, altitude, resolution, clearances, standoff, w
 
         check_distinct({"-o": output, "--map": map_file})
         check_output(map_file, MAP_SUFFIXES)
+    heights = None
+    if three_d:
+        from ltlplan.gis.heights import Heights
+
+        heights = Heights()
     result = import_site(files, origin=origin, altitude=altitude, resolution=resolution,
                          clearances=clearances, standoff=standoff, width=width, drone=drone,
-                         stations=stations)
+                         stations=stations, heights=heights)
     write_site(result, output)
     if map_file:
         from ltlplan.maps import save_map

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -190,3 +191,49 @@ def test_base_site_is_still_the_base_site():
     ws = workspace_from_dict(ws_dict(), FILE)
     assert ws == workspace_from_dict(dict(BASE_WS), FILE)
     assert ws.obstacles[0].wires == ((0.0, 0.0),) and ws.obstacles[0].height is None
+
+
+# ================================================================ import --3d
+
+GIS = Path(__file__).resolve().parent / "data" / "gis"
+
+
+def test_import_3d_heights(tmp_path):
+    from ltlplan.gis import import_site
+    from ltlplan.gis.heights import Heights
+
+    text = (GIS / "line_a.osm").read_text(encoding="utf-8")
+    tagged = text.replace('<tag k="power" v="tower"/>',
+                          '<tag k="power" v="tower"/><tag k="height" v="42 m"/>', 1)
+    assert tagged != text
+    osm = tmp_path / "tagged.osm"
+    osm.write_text(tagged, encoding="utf-8")
+    rules = Heights(crossing="allowed")
+    result = import_site([osm], heights=rules)
+    ws = workspace_from_dict(result.data, "imported.yaml")
+    assert ws.is_3d and ws.band.max >= 42 + 10
+    towers = {o.name: o for o in ws.obstacles if o.is_point and o.height is not None}
+    tops = sorted(o.height for o in towers.values())
+    assert tops == [30.0, 30.0, 42.0]  # the tag, else 110 kV's class
+    line = next(o for o in ws.obstacles if o.is_line)
+    assert line.crossing == "allowed"
+    first = next(o for o in towers.values() if np.allclose(o.center, line.core[0]))
+    assert line.heights[0] == pytest.approx(0.75 * first.height)
+    for k, (lo, hi) in enumerate(line.sag):  # L^2 / 8C, C from 2000 m to 1000 m
+        length = math.dist(line.core[k], line.core[k + 1])
+        assert lo == pytest.approx(length ** 2 / 16000, abs=1e-3)
+        assert hi == pytest.approx(length ** 2 / 8000, abs=1e-3)
+
+
+def test_import_without_3d_writes_no_height():
+    from ltlplan.gis import import_site
+
+    result = import_site([GIS / "line_a.osm"])
+    assert not workspace_from_dict(result.data, "imported.yaml").is_3d
+    assert "height" not in result.text and "sag" not in result.text
+
+
+def test_import_3d_flag_via_cli(cli, tmp_path):
+    proc = cli("import", GIS / "line_a.osm", "-o", tmp_path / "site.yaml", "--3d")
+    assert proc.returncode == 0, proc.stderr
+    assert load_workspace(tmp_path / "site.yaml").is_3d

@@ -605,11 +605,27 @@ def _header(paths, table, note: str, spans, found, clearances) -> list[str]:
     return header
 
 
+def _lift(lists, lines, supports, trees, areas, heights, resolution, altitude,
+          warnings) -> dict:
+    """Write the heights of a 3-D import; return its flight band (ten metres above the
+    tallest top)."""
+    from ltlplan.gis.heights import lift, trees_and_areas
+
+    tallest = lift(lists, lines, supports, heights)
+    trees_and_areas(lists, {t[0]: t[4] for t in trees} | {a[0]: a[3] for a in areas})
+    if altitude is not None:
+        warnings.append("--altitude is the 2-D export altitude: a 3-D site's waypoints "
+                        "carry their own; ignored")
+    step = max(1.0, resolution)
+    return {"min": step, "max": step * math.ceil((tallest + 10.0) / step),
+            "resolution": step}
+
+
 def import_site(paths, origin=None, altitude: float | None = None,
                 resolution: float | None = None, clearances: str | Path | None = None,
                 standoff: float | None = None, width: float | None = None,
                 defaults: Defaults = Defaults(), drone: str | None = None,
-                stations: tuple = (), features=None) -> ImportResult:
+                stations: tuple = (), features=None, heights=None) -> ImportResult:
     """Return the workspace of the power infrastructure in GIS files (merged into one site).
 
     ``origin`` is (lat, lon) or (lat, lon, alt) (default: the features' centre, alt 0 with a
@@ -619,7 +635,10 @@ def import_site(paths, origin=None, altitude: float | None = None,
     then each (lat, lon) of ``stations``) and the spec photographing every tower; ``drone``
     names a profile whose vehicle keys are written. ``features`` (default: every feature of
     the files) are the :class:`~ltlplan.gis.readers.Feature` of the files to map, when a
-    caller maps a part of them (a campaign's line sections). Bad files are an
+    caller maps a part of them (a campaign's line sections). ``heights``, a
+    :class:`~ltlplan.gis.heights.Heights`, makes the site 3-D (issue 23: tops, attachment
+    heights, sags and the flight band, by its rules); without it the site is 2-D. Bad files
+    are an
     :class:`InputError` naming the
     file and the feature; the workspace text is checked by the workspace reader before it is
     returned, so what :func:`write_site` writes always loads.
@@ -671,6 +690,9 @@ def import_site(paths, origin=None, altitude: float | None = None,
                      "mask": {"buffer": round(pad, 3)}},
             "start": {"x": round(base[0], 4), "y": round(base[1], 4), "theta": 0.0}}
     lists = _items(lines, spans, supports, trees, areas, defaults.base_radius)
+    if heights is not None:
+        head["altitude"] = _lift(lists, lines, supports, trees, areas, heights, resolution,
+                                 altitude, warnings)
     lists["regions"] = _regions(base, anchor, given, found, defaults)
     lists.update(plan.lists)
     tail = ({"vehicle": plan.vehicle} if plan.vehicle else {}) | {
