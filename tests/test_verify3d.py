@@ -157,3 +157,20 @@ def test_word_matches_dense_labels(points):
     ws = _mixed_site()
     exact = path_letters3d(ws, points)
     assert exact == _brute_letters(ws, points)
+
+
+def test_profile_figure(tmp_path):
+    from matplotlib.image import imread
+
+    from ltlplan.plots_profile import save_profile
+
+    ws = _mixed_site()
+    path = np.array([(2, 2, 2), (5, 20, 20), (30, 35, 6)], dtype=float)
+    out = save_profile(ws, tmp_path / "profile.png", path)
+    image = imread(out)
+    assert image.shape[0] > 200 and image.shape[1] > 600
+    # the conductor's colour and the path's are on the figure
+    rgb = (image[..., :3] * 255).round()
+    for hex_ in ("#d95f02", "#253494"):
+        want = np.array([int(hex_[i:i + 2], 16) for i in (1, 3, 5)])
+        assert (np.abs(rgb - want).max(axis=-1) <= 8).sum() > 50, hex_
