@@ -26,7 +26,6 @@ from functools import cached_property
 
 import numpy as np
 import shapely
-from scipy.optimize import brentq
 
 __all__ = [
     "Band",
@@ -85,6 +84,9 @@ def _catenary_shape(length: float, dh: float, sag: float) -> tuple[float, float]
     ``sag`` below the chord at t = length / 2 (a = inf for a straight chord)."""
     if sag <= 0:
         return math.inf, 0.0
+    # scipy.optimize costs seconds to import: only a site with a sag pays for it
+    from scipy.optimize import brentq
+
 
     def log_sag(log_a: float) -> float:
         a = math.exp(log_a)

@@ -605,20 +605,22 @@ def _header(paths, table, note: str, spans, found, clearances) -> list[str]:
     return header
 
 
-def _lift(lists, lines, supports, trees, areas, heights, resolution, altitude,
-          warnings) -> dict:
-    """Write the heights of a 3-D import; return its flight band (ten metres above the
-    tallest top)."""
+def _lift(head: dict, lists, mapped, heights, resolution, warnings) -> None:
+    """Write the heights of a 3-D import (``heights`` its rules; None: a 2-D site) and its
+    flight band (ten metres above the tallest top) in place of the export altitude."""
+    if heights is None:
+        return
     from ltlplan.gis.heights import lift, trees_and_areas
 
+    lines, supports, trees, areas = mapped
     tallest = lift(lists, lines, supports, heights)
     trees_and_areas(lists, {t[0]: t[4] for t in trees} | {a[0]: a[3] for a in areas})
-    if altitude is not None:
+    if head["altitude"] != Defaults().altitude:
         warnings.append("--altitude is the 2-D export altitude: a 3-D site's waypoints "
                         "carry their own; ignored")
     step = max(1.0, resolution)
-    return {"min": step, "max": step * math.ceil((tallest + 10.0) / step),
-            "resolution": step}
+    head["altitude"] = {"min": step, "max": step * math.ceil((tallest + 10.0) / step),
+                        "resolution": step}
 
 
 def import_site(paths, origin=None, altitude: float | None = None,
@@ -635,12 +637,9 @@ def import_site(paths, origin=None, altitude: float | None = None,
     then each (lat, lon) of ``stations``) and the spec photographing every tower; ``drone``
     names a profile whose vehicle keys are written. ``features`` (default: every feature of
     the files) are the :class:`~ltlplan.gis.readers.Feature` of the files to map, when a
-    caller maps a part of them (a campaign's line sections). ``heights``, a
-    :class:`~ltlplan.gis.heights.Heights`, makes the site 3-D (issue 23: tops, attachment
-    heights, sags and the flight band, by its rules); without it the site is 2-D. Bad files
-    are an
-    :class:`InputError` naming the
-    file and the feature; the workspace text is checked by the workspace reader before it is
+    caller maps a part of them (a campaign's line sections); ``heights`` (rules,
+    :mod:`ltlplan.gis.heights`) makes the site 3-D. Bad files are an
+    :class:`InputError` naming the file and the feature; the workspace text is checked by the workspace reader before it is
     returned, so what :func:`write_site` writes always loads.
     """
     from ltlplan.spec.formula import resolve_spec
@@ -690,9 +689,7 @@ def import_site(paths, origin=None, altitude: float | None = None,
                      "mask": {"buffer": round(pad, 3)}},
             "start": {"x": round(base[0], 4), "y": round(base[1], 4), "theta": 0.0}}
     lists = _items(lines, spans, supports, trees, areas, defaults.base_radius)
-    if heights is not None:
-        head["altitude"] = _lift(lists, lines, supports, trees, areas, heights, resolution,
-                                 altitude, warnings)
+    _lift(head, lists, (lines, supports, trees, areas), heights, resolution, warnings)
     lists["regions"] = _regions(base, anchor, given, found, defaults)
     lists.update(plan.lists)
     tail = ({"vehicle": plan.vehicle} if plan.vehicle else {}) | {

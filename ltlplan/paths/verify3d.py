@@ -29,7 +29,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
-from scipy.optimize import brentq
 
 from ltlplan.geometry import OBS, Disc
 from ltlplan.geometry.labels import shrunk_shape, tube_regions
@@ -70,6 +69,8 @@ class _Ap:
 def _roots(fun, length: float, strict: bool) -> list[Interval]:
     """Return the intervals of [0, 1] where ``fun`` < 0 (``strict``) or <= 0, for a
     function 1-Lipschitz per metre of a leg ``length`` metres long."""
+    from scipy.optimize import brentq  # seconds to import: only a 3-D verification pays
+
     n = max(2, math.ceil(length / STEP) + 1)
     t = list(np.linspace(0.0, 1.0, n))
     v = list(fun(np.asarray(t)))
