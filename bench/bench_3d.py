@@ -12,7 +12,8 @@ places them on the near side so that it has a plan of the same length), 10^6 cel
 issue's target: 10^7 kept voxels in under 15 s.
 
 ``--figures DIR`` also writes the line-crossing site's plan view and its profile along the
-line (alt-core's profile figure, ``ltlplan plot``).
+line (alt-core's profile figure, which ``plan --plot`` writes beside the plan view on a
+3-D site).
 
     python bench/bench_3d.py
     python bench/bench_3d.py --side 300 --layers 10 --figures /tmp/fig
@@ -89,7 +90,7 @@ def figures(out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     path = out / "line_crossing.yaml"
     path.write_text(yaml.safe_dump(CROSS))
-    proc = subprocess.run([sys.executable, "-m", "ltlplan.cli", "plot", str(path), "-o",
+    proc = subprocess.run([sys.executable, "-m", "ltlplan.cli", "plan", str(path), "--plot",
                            str(out / "line_crossing.png")], capture_output=True, text=True,
                           check=False)
     print(f"figures: exit {proc.returncode}; {sorted(p.name for p in out.iterdir())}"

@@ -398,6 +398,30 @@ def _plan_ending(result, out_format, end, laps, as_json):
     return plan_ending(result, end, result.workspace.start[:2], laps)
 
 
+def profile_file(plot_file) -> str:
+    """The file a 3-D plan's profile (side view) goes to beside ``--plot FILE``:
+    ``FILE``'s stem with ``.profile`` before its suffix.
+
+    >>> profile_file("out/plan.png")
+    'out/plan.profile.png'
+    """
+    from pathlib import Path
+
+    path = Path(plot_file)
+    return str(path.with_name(f"{path.stem}.profile{path.suffix}"))
+
+
+def _save_profile(result, output) -> None:
+    """Save alt-core's profile figure of a 3-D plan (its path from the start's height)."""
+    from ltlplan.paths.lasso import LassoPath
+    from ltlplan.plots_profile import save_profile
+
+    ws = result.workspace
+    points = (LassoPath.of(result.waypoints, ws.start3, z=True).vertices()
+              if result.waypoints and result.waypoints[0].z is not None else None)
+    save_profile(ws, output, points)
+
+
 def _write_plan_outputs(result, output, out_format, laps, end, dot_file, plot_file,
                         allow_margin=False, ending=None, map_file=None, drone=None):
     """Write -o, --dot, --plot and --map together: all are complete before any is renamed."""
@@ -418,6 +442,8 @@ def _write_plan_outputs(result, output, out_format, laps, end, dot_file, plot_fi
             if result.sortie_plan:  # issue 21: sorties coloured, photos, battery panel
                 from ltlplan.plots_energy import save_sorties as save_plan
             save_plan(result, stage.path(plot_file))
+            if result.workspace.is_3d:  # issue 23: the side view beside the plan view
+                _save_profile(result, stage.path(profile_file(plot_file)))
         warnings = []
         if output and result.lasso is not None:
             from ltlplan.export.formats import write_plan

@@ -217,3 +217,18 @@ def test_3d_mission_files_carry_each_altitude(cli, tmp_path, suffix: str) -> Non
         return
     assert got == pytest.approx(zs, abs=1e-3)
     assert max(zs) > min(zs)  # the plan climbs: the heights are the waypoints' own
+
+
+def test_memory_guard_counts_voxels() -> None:
+    """The guard refuses by voxels: a budget the plane's cells fit in but not its layers."""
+    from ltlplan.exceptions import InputError
+    from ltlplan.planning.resources import check_resources, estimate_bytes
+
+    ws = workspace_from_dict(HEDGE, "<hedge>")
+    nx, ny = ws.shape
+    layers = len(ws.band.layers)
+    budget = estimate_bytes(nx * ny * layers, 3, 8) - 1
+    assert estimate_bytes(nx * ny, 3, 8) <= budget
+    with pytest.raises(InputError, match=f"{nx} x {ny} x {layers} layers"):
+        check_resources(ws, 3, budget)
+    check_resources(ws, 3, budget + 1)
