@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import subprocess
 import sys
 import tempfile
@@ -71,15 +72,19 @@ def site(side: int, layers: int, three: bool) -> dict:
     return data
 
 
-def run_plan(path: Path) -> tuple[float, dict]:
-    """Plan ``path`` in a fresh process; return (wall seconds, the plan's JSON)."""
+def run_plan(path: Path) -> tuple[float, float, dict]:
+    """Plan ``path`` in a fresh process; return (wall seconds, its CPU seconds, the plan's
+    JSON). The CPU time shows what a shared machine's wall time hides."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "ltlplan.cli", "plan", str(path), "--json"],
                           capture_output=True, text=True, check=False)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     if proc.returncode not in (0, 1):
         raise SystemExit(f"plan {path} failed ({proc.returncode}): {proc.stderr[-2000:]}")
-    return wall, json.loads(proc.stdout)
+    return wall, cpu, json.loads(proc.stdout)
 
 
 def figures(out: Path) -> None:
@@ -108,21 +113,24 @@ def main() -> None:
     for three in (False, True):
         path = tmp / f"site_{'3d' if three else '2d'}.yaml"
         path.write_text(yaml.safe_dump(site(args.side, args.layers, three)))
-        run_plan(path) if not rows else None  # warm numba's cache and the OS's once
-        wall, out = run_plan(path)
+        if not rows:
+            run_plan(path)  # warm numba's cache and the OS's once
+        wall, cpu, out = run_plan(path)
         grid = out["grid"]
-        rows.append((("3-D" if three else "2-D baseline"), grid["cells_kept"], wall,
+        rows.append((("3-D" if three else "2-D baseline"), grid["cells_kept"], wall, cpu,
                      out["classification"], out["cost"], out["timings"]["total"],
                      out["verified"]["ok"] if out.get("verified") else None))
-    print(f"{'site':<14}{'kept cells':>12}{'wall s':>9}{'plan s':>9}  class      cost     ok")
-    for name, kept, wall, cls, cost, total, ok in rows:
+    print(f"{'site':<14}{'kept cells':>12}{'wall s':>9}{'cpu s':>8}{'plan s':>9}  class"
+          "      cost     ok")
+    for name, kept, wall, cpu, cls, cost, total, ok in rows:
         cost_text = "-" if cost is None else f"{cost:.1f}"
-        print(f"{name:<14}{kept:>12,}{wall:>9.2f}{total:>9.2f}  {cls:<10}{cost_text:>8}  {ok}")
-    kept, wall = rows[1][1], rows[1][2]
+        print(f"{name:<14}{kept:>12,}{wall:>9.2f}{cpu:>8.2f}{total:>9.2f}  {cls:<10}"
+              f"{cost_text:>8}  {ok}")
+    kept, wall, cpu = rows[1][1], rows[1][2], rows[1][3]
     verdict = "met" if kept >= TARGET_VOXELS and wall < TARGET_S else "NOT met"
     print(f"target: {TARGET_VOXELS:.0e} kept voxels in under {TARGET_S:g} s whole-process: "
-          f"{kept:,} in {wall:.2f} s, {verdict}; {wall / rows[0][2]:.2f}x the 2-D baseline "
-          f"({rows[0][1]:,} cells)")
+          f"{kept:,} in {wall:.2f} s wall ({cpu:.2f} s CPU), {verdict}; "
+          f"{wall / rows[0][2]:.2f}x the 2-D baseline's wall ({rows[0][1]:,} cells)")
     if args.figures is not None:
         figures(args.figures)
 

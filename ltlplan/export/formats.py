@@ -27,7 +27,7 @@ from ltlplan.export.mission import (
 )
 from ltlplan.export.waypoints import waypoints_csv, waypoints_json
 from ltlplan.paths.lasso import LassoPath
-from ltlplan.paths.waypoints import Waypoint
+from ltlplan.paths.waypoints import Waypoint, has_z
 from ltlplan.planning import PlanResult
 from ltlplan.planning.ending import Ending, plan_ending
 from ltlplan.workspace import Workspace
@@ -273,7 +273,7 @@ def mission_points(result: PlanResult, waypoints, ending: Ending, home) -> list:
     """The drawn path of a mission of ``waypoints``: home, them, back to the first suffix
     one when the suffix is a loop, then the way home of ``ending`` (on a 3-D plan points
     (x, y, z): from home at the take-off height, the way home at the last waypoint's)."""
-    if waypoints and waypoints[0].z is not None:
+    if has_z(waypoints):
         z = float(waypoints[-1].z)
         start = (*home, export_altitude(result.workspace))
         return replace(LassoPath.of(waypoints, start, z=True),
@@ -328,7 +328,7 @@ def check_written(result: PlanResult, ending: Ending | None, path, fmt: str, tex
             math.dist(a, b) > 1e-3 for a, b in zip(got, meant + way, strict=True)):
         raise InputError(f"{path}: not written: read back, its {len(got)} points are not the "
                          f"{len(meant) + len(way)} written")
-    if job.waypoints and job.waypoints[0].z is not None:
+    if has_z(job.waypoints):
         _check_altitudes(path, fmt, back, job)
     cause = mission_verifies(result, ending, moved_to(job.waypoints, back.waypoints),
                              back.way, laps)

@@ -52,7 +52,7 @@ from ltlplan.export.files import dumps
 from ltlplan.export.geo import LATLON_DECIMALS, latlon, latlon_many
 from ltlplan.geometry import Obstacle
 from ltlplan.paths.lasso import LassoPath
-from ltlplan.paths.waypoints import Waypoint
+from ltlplan.paths.waypoints import Waypoint, has_z
 from ltlplan.workspace import Origin
 
 if TYPE_CHECKING:
@@ -202,7 +202,8 @@ def altitude_of(w: Waypoint, spec: MissionSpec) -> float:
     ...     Waypoint(0, 0, (), "prefix", z=12.5), spec)
     (30.0, 12.5)
     """
-    return spec.altitude if w.z is None else float(w.z)
+    z = getattr(w, "z", None)
+    return spec.altitude if z is None else float(z)
 
 
 def _path(waypoints: Sequence[Waypoint]) -> LassoPath:
@@ -409,7 +410,7 @@ def wpl_text(items: Sequence[MissionItem], spec: MissionSpec) -> str:
 
 
 def _default_path(waypoints: Sequence[Waypoint], spec: MissionSpec) -> list[tuple[float, float]]:
-    if waypoints and waypoints[0].z is not None:  # a 3-D plan: from the take-off height
+    if has_z(waypoints):  # a 3-D plan: from the take-off height
         return replace(LassoPath.of(waypoints, z=True),
                        start=(*spec.home_xy, spec.altitude)).vertices()
     return replace(_path(waypoints), start=spec.home_xy).vertices()

@@ -7,7 +7,7 @@ import io
 from collections.abc import Sequence
 
 from ltlplan.export.files import dumps
-from ltlplan.paths.waypoints import Waypoint
+from ltlplan.paths.waypoints import Waypoint, has_z
 
 
 def waypoints_csv(waypoints: Sequence[Waypoint]) -> str:
@@ -20,7 +20,7 @@ def waypoints_csv(waypoints: Sequence[Waypoint]) -> str:
     """
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
-    if waypoints and waypoints[0].z is not None:  # a 3-D plan: x,y,z,labels,phase
+    if has_z(waypoints):  # a 3-D plan: x,y,z,labels,phase
         out.writerow(["x", "y", "z", "labels", "phase"])
         for w in waypoints:
             out.writerow([repr(float(w.x)), repr(float(w.y)), repr(float(w.z)),

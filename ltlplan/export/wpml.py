@@ -45,7 +45,7 @@ from lxml import etree
 from ltlplan.exceptions import InputError
 from ltlplan.export.geo import LATLON_DECIMALS, latlon_many
 from ltlplan.paths.lasso import LassoPath
-from ltlplan.paths.waypoints import Waypoint
+from ltlplan.paths.waypoints import Waypoint, has_z
 
 if TYPE_CHECKING:
     from ltlplan.export.mission import MissionSpec
@@ -202,7 +202,7 @@ def sortie_of(waypoints: Sequence[Waypoint], spec: MissionSpec, ending: Ending |
         if points[-1] != tuple(p):
             points.append((float(p[0]), float(p[1])))
             heights.append(heights[-1])
-    own = waypoints[0].z is not None  # a 3-D plan: each point at its own height
+    own = has_z(waypoints)  # a 3-D plan: each point at its own height
     return KmzSortie(tuple(points), {k: v for k, v in acts.items() if v}, kind,
                      tuple(heights) if own else ())
 

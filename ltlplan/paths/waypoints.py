@@ -30,6 +30,15 @@ class Waypoint:
         return out
 
 
+def has_z(waypoints) -> bool:
+    """True for a 3-D plan's waypoints (the first one carries a ``z``).
+
+    >>> has_z([Waypoint(0, 0, (), "prefix", z=2.0)]), has_z([Waypoint(0, 0, (), "prefix")])
+    (True, False)
+    """
+    return bool(waypoints) and getattr(waypoints[0], "z", None) is not None
+
+
 _CHUNK = 8  # candidates judged per call: amortises the call, wastes little past a failure
 
 

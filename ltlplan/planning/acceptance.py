@@ -35,7 +35,7 @@ from shapely.ops import nearest_points
 from ltlplan.interfaces import spot as spot_tool
 from ltlplan.paths.lasso import LassoPath
 from ltlplan.paths.verify import verify_lasso
-from ltlplan.paths.waypoints import Waypoint
+from ltlplan.paths.waypoints import Waypoint, has_z
 from ltlplan.planning.attempt import targets_of
 from ltlplan.planning.ending import Ending, ending_holds, inflation_of
 
@@ -175,7 +175,7 @@ def mission_verifies(result: PlanResult, ending: Ending | None, waypoints, way=(
     keep what the plan verified (its word by Spot, its clearance), or its ``ending`` (None:
     a file without one), or None when it keeps them."""
     ws = result.workspace
-    three = bool(waypoints) and waypoints[0].z is not None  # a 3-D plan's mission
+    three = has_z(waypoints)  # a 3-D plan's mission
     path = LassoPath.of(waypoints, z=three)
     prefix, cycle = path.prefix, path.cycle
     if not cycle:  # waypoints moved onto the hover point: the mission hovers at its last

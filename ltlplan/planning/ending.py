@@ -48,7 +48,7 @@ from ltlplan.geometry import OBS, Rect, Region
 from ltlplan.interfaces import spot as spot_tool
 from ltlplan.paths.lasso import LassoPath, dedupe
 from ltlplan.paths.verify import path_clearance, path_letters
-from ltlplan.paths.waypoints import greedy_shortcut
+from ltlplan.paths.waypoints import greedy_shortcut, has_z
 from ltlplan.planning.attempt import backend_for, targets_of
 from ltlplan.spec.automaton import buchi
 from ltlplan.synth.search import find_lasso
@@ -126,7 +126,7 @@ class _Judge:
         ws = result.workspace
         self.ws = ws
         #: a 3-D plan (waypoints with z): letters and clearances in 3-D, no way home yet
-        self.three = bool(result.waypoints) and result.waypoints[0].z is not None
+        self.three = has_z(getattr(result, "waypoints", ()))
         self.relaxed = bool(result.relaxed)
         self.inflate = float(inflate)
         self.aps = tuple(result.aps)
@@ -242,7 +242,7 @@ def _mission_points(result: PlanResult, laps: int, home) -> list[tuple[float, fl
     """The mission's polyline up to the last waypoint of its final lap: home, the prefix,
     the suffix ``laps`` times (once when it is a single point); a 3-D plan's in (x, y, z),
     from the start's height."""
-    if result.waypoints and result.waypoints[0].z is not None:
+    if has_z(result.waypoints):
         start = (*home[:2], result.workspace.start3[2])
         return dedupe(LassoPath.of(result.waypoints, start, laps, z=True
                                    ).vertices(close=False))[0]
