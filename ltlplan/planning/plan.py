@@ -370,6 +370,10 @@ def _reason(site: _Site, classification: str, chosen: Attempt, safe: Attempt,
             reason += f" (with safety radii{_memory_note(refined)})"
     else:
         reason = _infeasible_reason(site, chosen, safe, refined, warned)
+        if chosen.grid.nz > 1:  # the diagnosis reads the site in plan view
+            reason = (f"no accepting run on the voxel grid ({chosen.grid.nz} layers, "
+                      f"{chosen.grid.layers[0]:g}-{chosen.grid.layers[-1]:g} m); in plan view, "
+                      f"where every obstacle stands from the ground up: {reason}")
         cuts = mask_cuts(chosen.grid, [ap for ap, sign in site.polarity.items() if sign >= 0])
         if cuts:  # the mask, not the site: say so first
             reason = (f"grid.mask: the cells within {site.bare.mask_buffer:g} m kept by the "
