@@ -413,14 +413,11 @@ def profile_file(plot_file) -> str:
 
 def _save_profile(result, output) -> None:
     """Save alt-core's profile figure of a 3-D plan (its path from the start's height)."""
-    from ltlplan.paths.lasso import LassoPath
     from ltlplan.paths.waypoints import has_z
     from ltlplan.plots_profile import save_profile
 
-    ws = result.workspace
-    points = (LassoPath.of(result.waypoints, ws.start3, z=True).vertices()
-              if has_z(result.waypoints) else None)
-    save_profile(ws, output, points)
+    points = result.path3d.vertices() if has_z(result.waypoints) else None
+    save_profile(result.workspace, output, points)
 
 
 def _write_plan_outputs(result, output, out_format, laps, end, dot_file, plot_file,

@@ -122,6 +122,16 @@ class PlanResult:
         return LassoPath.of(self.waypoints, start)
 
     @property
+    def path3d(self) -> LassoPath:
+        """The path of a 3-D plan in (x, y, z) from the start's (x, y, z) (:attr:`path` is
+        its plan view, as every 2-D reader takes it); a 2-D plan's :attr:`path`."""
+        from ltlplan.paths.waypoints import has_z
+
+        if self.workspace is None or not has_z(self.waypoints):
+            return self.path
+        return LassoPath.of(self.waypoints, self.workspace.start3, z=True)
+
+    @property
     def feasible(self) -> bool:
         """True when the plan keeps every safety radius (``feasible``, or ``partial``)."""
         return self.classification in (FEASIBLE, PARTIAL)
