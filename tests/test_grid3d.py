@@ -165,3 +165,30 @@ def test_moves(connectivity: int, diagonal: bool) -> None:
     for (di, dj, w), k in zip(moves, dk):
         assert math.isclose(w, math.sqrt((2 * di) ** 2 + (2 * dj) ** 2 + (3 * k) ** 2))
     assert moves[0] == (0, 0, 0.0) and dk[0] == 0
+
+
+def test_corridor_band_voxels_lie_inside() -> None:
+    """A corridor along a sagging conductor (its band follows the catenary): every voxel
+    labelled with it has its corners and centre inside the region (region_depth >= 0), and
+    some voxels are."""
+    from ltlplan.geometry.solids import region_depth
+
+    data = {"bounds": {"x": [0, 20], "y": [0, 8]}, "grid": {"resolution": 0.5},
+            "start": {"x": 1, "y": 1, "z": 10},
+            "altitude": {"min": 8, "max": 16, "resolution": 0.25},
+            "lines": [{"name": "l", "points": [[0, 4], [20, 4]], "clearance": 1,
+                       "heights": [12, 12], "sag": 2, "crossing": "allowed"}],
+            "inspections": [{"name": "span", "line": "l", "from": 0.1, "to": 0.9,
+                             "standoff": 2.5, "side": "right", "width": 2, "offset": 1}]}
+    ws = workspace_from_dict(data, "<corridor>")
+    grid = build_grid3d(ws, False, {"span": 1, "obs": -1})
+    region = next(r for r in ws.regions if r.name == "span")
+    ids = [k for k, s in enumerate(grid.label_sets) if "span" in s]
+    held = np.flatnonzero(np.isin(grid.label_ids, ids))
+    assert len(held) > 0
+    half, hz = grid.resolution / 2, (grid.layers[1] - grid.layers[0]) / 2
+    centres = grid.points(held)
+    corners = np.array(list(itertools.product((-half, half), (-half, half), (-hz, hz))))
+    pts = (centres[:, None, :] + corners[None, :, :]).reshape(-1, 3)
+    assert region_depth(region, pts).min() >= -1e-9
+    assert region_depth(region, centres).min() >= 0

@@ -205,6 +205,18 @@ def _next_resolution(site: _Site, tried: Attempt, relaxed: bool, res: float) -> 
     return finer if unseen else None
 
 
+def _refined(ws: Workspace, res: float) -> Workspace:
+    """``ws`` at resolution ``res``; on a 3-D site its layers refined in proportion (a thin
+    z band needs thin voxels as a thin region needs small cells)."""
+    if res == ws.resolution or not ws.is_3d:
+        return replace(ws, resolution=res)
+    from ltlplan.geometry.solids import Band
+
+    band = ws.band
+    step = band.resolution * res / ws.resolution
+    return replace(ws, resolution=res, altitude_band=Band(band.min, band.max, step))
+
+
 def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[Attempt, _Refined]:
     """Return the first verified attempt, refining the grid where no plan verifies but one
     might exist (the optimistic labels have a lasso); else the last attempt with a lasso, or
@@ -213,7 +225,7 @@ def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[Attempt, _Re
     memory)."""
     last, res, refined = None, site.planned.resolution, _Refined(site.planned.resolution, False)
     for k in itertools.count():
-        ws = replace(site.planned, resolution=res)
+        ws = _refined(site.planned, res)
         if k:
             # a blocker that no resolution removes: refining would only cost time and memory
             if continuous_blocker(site.planned, site.spec, relaxed, site.targets):

@@ -25,13 +25,12 @@ crossing is forbidden) label whole columns as on the plane.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
 from ltlplan.geometry import OBS, GridCentres, union_indices
 from ltlplan.geometry.labels import _region_cells, _zone_cells
-from ltlplan.geometry.solids import region_depth, solid_of
+from ltlplan.geometry.solids import band_depth, region_depth, solid_of
 from ltlplan.transys.grid import (
     _MOVES4,
     _MOVES8,
@@ -175,12 +174,24 @@ def _region_voxels(region, tube: float, vox: _Voxels) -> tuple[np.ndarray, np.nd
         whole = np.flatnonzero((vox.z - vox.hz >= lo + tube) & (vox.z + vox.hz <= hi - tube))
         meets = np.flatnonzero((vox.z + vox.hz >= lo - tube) & (vox.z - vox.hz <= hi + tube))
         return vox.stack(inside2, whole), vox.stack(touch2, meets)
+    # a corridor's band |z - c(s)| <= half along its conductor: the plan by the exact square
+    # tests; over a voxel z strays hz from its centre's and c(s) at most slope x the
+    # square's half-diagonal (s, the distance along the line, is 1-Lipschitz in the plan)
     every = np.arange(len(vox.z))
+    stretch = math.hypot(1.0, _band_slope(region))  # band_depth's scale, undone
+    reach = vox.hz + _band_slope(region) * vox.diag2
     inner = vox.stack(inside2, every)
-    deep = region_depth(replace(region, z_half=region.z_half - tube), vox.points(inner))
+    deep = band_depth(region, vox.points(inner), region.z_half - tube) * stretch
     outer = vox.stack(touch2, every)
-    wide = region_depth(replace(region, z_half=region.z_half + tube), vox.points(outer))
-    return inner[deep >= vox.diag3], outer[wide > -vox.diag3]
+    wide = band_depth(region, vox.points(outer), region.z_half + tube) * stretch
+    return inner[deep >= reach], outer[wide > -reach]
+
+
+def _band_slope(region) -> float:
+    """The steepest slope of a corridor's band centre (its ``z_profile``), as
+    :func:`~ltlplan.geometry.solids.band_depth` scales by it."""
+    s_at, z_at = np.asarray(region.z_profile, dtype=float).T
+    return float(np.abs(np.diff(z_at) / np.maximum(np.diff(s_at), 1e-12)).max())
 
 
 def point_labels3(ws: Workspace, points, relaxed: bool = False) -> list[tuple[str, ...]]:
