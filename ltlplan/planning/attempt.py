@@ -157,6 +157,8 @@ def attempt(mission: Mission, planned: Workspace, grid_of: GridOf, relaxed: bool
         margin = margin_cells(grid_of(False), grid, kept_away)
     name = (backend_for(grid.num_cells, mission.automaton.num_states, relaxed)
             if relaxed or backend is None else backend)
+    if (grid.nz > 1 and backend is None and name == "csr"):
+        name = "implicit"  # voxels: building the CSR product costs more than the kernels
     progress("search" + what)
     lasso, stats, product = find_lasso(name, grid, mission.automaton, mission.alpha,
                                        margin=margin)
