@@ -220,41 +220,51 @@ class Sheet:
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         return (*lo.tolist(), *hi.tolist())
 
-    def nearest(self, points: np.ndarray, cutoff: float = math.inf
-                ) -> tuple[np.ndarray, np.ndarray]:
+    def nearest(self, points: np.ndarray, reach=math.inf) -> tuple[np.ndarray, np.ndarray]:
         """Return the exact distance of each point (m, 3) to the polyline region and the
-        nearest point of it (m, 3); where the distance is ``cutoff`` or more, a lower bound
-        of it that is at least ``cutoff`` (and a point of the region, not the nearest).
+        nearest point of it (m, 3); where the distance in the span's plane is ``reach`` (a
+        number or one per point) or more, a lower bound of it that is at least ``reach`` (and
+        a point of the region, not the nearest).
 
-        Only the edges whose stations lie within ``cutoff`` along the span of a point's own
-        can be nearer than ``cutoff``: the stations are even, so that is a fixed window."""
+        Only the edges whose stations lie within ``reach`` along the span of a point's own
+        can be nearer than ``reach``: the stations are even, so that is a window of edges,
+        the same width for the points of one bucket (widths rounded up to powers of two)."""
         f = self.frame(points)
         pz = f[:, [0, 2]]
         n = len(self.t)
         step = self.length / (n - 1)
+        reach = np.broadcast_to(np.asarray(reach, dtype=float), (len(f),))
+        with np.errstate(invalid="ignore", over="ignore"):
+            need = np.where(np.isfinite(reach), np.ceil(2 * reach / step) + 2, n - 1)
+        width = np.minimum(n - 1, 2 ** np.ceil(np.log2(np.maximum(need, 1)))).astype(int)
         best = np.full(len(f), np.inf)
         near = np.zeros((len(f), 2))
-        # without a cut-off, growing windows: most points are settled by a few edges
-        reach = min(cutoff, 8 * step)
-        todo = np.arange(len(f))
-        while len(todo):
-            width = n - 1 if math.isinf(reach) else min(n - 1, math.ceil(2 * reach / step) + 2)
-            first = np.clip(np.floor((f[todo, 0] - reach) / step), 0, n - 1 - width)
-            b, q = np.full(len(todo), np.inf), np.zeros((len(todo), 2))
+        for w in np.unique(width):
+            rows = np.flatnonzero(width == w)
+            lead = np.where(np.isfinite(reach[rows]), reach[rows], 0.0)
+            first = np.clip(np.floor((f[rows, 0] - lead) / step), 0, n - 1 - w).astype(int)
+            b, q = np.full(len(rows), np.inf), np.zeros((len(rows), 2))
             for z in ([self.top] if self.flat else [self.top, self.bottom]):
-                _nearest_edges(pz[todo], self.t, z, first.astype(int), width, b, q)
-            best[todo], near[todo] = b, q
-            if reach >= cutoff or width == n - 1:
-                break
-            todo = todo[b >= reach]
-            reach = min(cutoff, 4 * reach) if 4 * reach * 2 < self.length else cutoff
+                _nearest_edges(pz[rows], self.t, z, first, int(w), b, q)
+            best[rows], near[rows] = b, q
         inside = self.inside(f[:, 0], f[:, 2])
-        capped = (best >= cutoff) & ~inside
-        best = np.where(inside, 0.0, np.where(capped, cutoff, best))
+        best = np.where(inside, 0.0, np.where(best >= reach, np.minimum(best, reach), best))
         near = np.where(inside[:, None], pz, near)
         dist = np.hypot(best, f[:, 1])
         nearest = self.world(np.column_stack([near[:, 0], np.zeros(len(f)), near[:, 1]]))
         return dist, nearest
+
+    def probe(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return each point's distance to one point of the region (an upper bound of its
+        distance: the top curve where the point's station is, clamped to the span), and
+        that point."""
+        f = self.frame(points)
+        tc = np.clip(f[:, 0], 0.0, self.length)
+        zc = np.interp(tc, self.t, self.top)
+        zc = np.where(self.inside(f[:, 0], f[:, 2]), f[:, 2], zc)
+        where = self.world(np.column_stack([tc, np.zeros(len(f)), zc]))
+        gap = points - where
+        return np.sqrt(np.einsum("ij,ij->i", gap, gap)), where
 
     def segment_distance(self, a: np.ndarray, b: np.ndarray) -> float:
         """Return the exact distance from segment ab (3-D) to the polyline region."""
@@ -396,9 +406,12 @@ def _as3(points) -> np.ndarray:
 
 
 def _box_distance(points: np.ndarray, box) -> np.ndarray:
-    lo, hi = np.asarray(box[:3]), np.asarray(box[3:])
-    gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
-    return np.sqrt(np.einsum("ij,ij->i", gap, gap))
+    total = np.zeros(len(points))
+    for axis in range(3):
+        c = points[:, axis]
+        gap = np.maximum(np.maximum(box[axis] - c, c - box[axis + 3]), 0.0)
+        total += gap * gap
+    return np.sqrt(total)
 
 
 @dataclass(frozen=True, eq=False)
@@ -496,15 +509,27 @@ class Solid:
         return d, g
 
     def _conductor(self, p: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
-        best = np.full(len(p), np.inf)
+        """Branch and bound over the sheets: a probe of each gives an upper bound, a sheet
+        whose box is farther than the bound is skipped, and each sheet is searched only
+        within the bound (its window of edges)."""
+        bound = np.full(len(p), cutoff + self.error)
         near = np.zeros_like(p)
-        # a sheet's error is within the solid's: the cut-off is asked of the polylines
-        for sheet in self.sheets:
-            d, q = sheet.nearest(p, cutoff + self.error)
-            closer = d < best
-            best = np.where(closer, d, best)
-            near = np.where(closer[:, None], q, near)
-        return np.maximum(best - self.error, 0.0), _unit3(p - near)
+        boxes = [_box_distance(p, sheet.box) for sheet in self.sheets]
+        for sheet, box in zip(self.sheets, boxes):
+            rows = np.flatnonzero(box < bound)
+            d, q = sheet.probe(p[rows])
+            closer = d < bound[rows]
+            bound[rows] = np.where(closer, d, bound[rows])
+            near[rows] = np.where(closer[:, None], q, near[rows])
+        for sheet, box in zip(self.sheets, boxes):
+            rows = np.flatnonzero(box < bound)
+            if not len(rows):
+                continue
+            d, q = sheet.nearest(p[rows], bound[rows])
+            closer = d < bound[rows]
+            bound[rows] = np.where(closer, d, bound[rows])
+            near[rows] = np.where(closer[:, None], q, near[rows])
+        return np.maximum(bound - self.error, 0.0), _unit3(p - near)
 
     def segment_distance(self, a, b) -> float:
         """Return a certified lower bound of the distance from segment ab (3-D) to the core:
