@@ -174,3 +174,12 @@ def test_profile_figure(tmp_path):
     for hex_ in ("#d95f02", "#253494"):
         want = np.array([int(hex_[i:i + 2], 16) for i in (1, 3, 5)])
         assert (np.abs(rgb - want).max(axis=-1) <= 8).sum() > 50, hex_
+
+
+def test_a_graze_is_no_entry_and_a_shallow_dip_between_samples_is():
+    ws = _hedge_site()  # hedge: radius 0.5 at (10, 3), 2 m tall
+    assert path_letters3d(ws, [(1, 3, 2.5), (17, 3, 2.5)]) == [frozenset()]  # at the radius
+    # passing 1e-4 m inside the radius beside it: an entry about 2 cm long, shorter than the
+    # 5 cm between samples; a start off the grid of samples
+    dip = [(1.013, 3.4999, 1), (17, 3.4999, 1)]
+    assert [sorted(a) for a in path_letters3d(ws, dip)] == [[], ["hedge", "obs"], []]

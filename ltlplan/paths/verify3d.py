@@ -6,12 +6,17 @@ where the AP holds are found:
 
 - a region: exactly, as the leg's plan crossing of its 2-D shape (shapely; a disc in closed
   form) intersected with the leg's stay in its z band (linear in the parameter); a
-  corridor whose band follows the conductor is read where the plan part holds by roots of
-  its vertical gap, sampled every :data:`STEP` metres and refined by Brent's method;
+  corridor whose band follows the conductor is read where the plan part holds by the
+  changes of its vertical gap, sampled every :data:`BAND_STEP` metres and refined by
+  Brent's method;
 - an obstacle or a line: none on a leg whose certified segment distance
   (:meth:`Solid.segment_distance`) is at least the radius in force; otherwise the roots of
-  distance - radius, sampled every :data:`STEP` and refined, the samples' gaps checked by
-  the distance's Lipschitz bound (1 per metre) so no entry between samples is missed.
+  distance - radius, sampled every :data:`STEP` and refined, and every gap between two
+  samples outside that the distance's Lipschitz bound cannot clear asked for its exact
+  least distance (the segment distance of that piece), so no entry deeper than
+  :data:`DIP` is missed. (An exit from a zone between two samples inside it, shorter than
+  :data:`STEP`, may be: the word then holds the obstacle's AP throughout, the cautious
+  reading of ``G !obs``.)
 
 With a ``tube`` and the formula's ``polarity`` the word is the robust one, as in 2-D: a region
 the formula only asserts holds ``tube`` deep (its plan shape shrunk as
@@ -40,11 +45,14 @@ __all__ = ["Verification3D", "lasso_letters3d", "path_clearance3d", "path_letter
            "verify_lasso3d", "verify_path3d"]
 
 Letter = frozenset[str]
-#: Metres between the samples where an interval is found by roots (see the module).
+#: Metres between the samples where an obstacle's interval is found by roots (see the
+#: module), and a corridor band's.
 STEP = 0.05
-#: Parameter width below which a dip between samples is a touch (no entry) and a root
-#: is placed.
-_TOUCH = 1e-10
+BAND_STEP = 0.01
+#: Parameter width below which a gap is not split further.
+_TOUCH = 1e-12
+#: Metres: a zone entered less deep than this between two samples outside is a touch.
+DIP = 1e-9
 Interval = tuple[float, float]
 
 
@@ -66,21 +74,24 @@ class _Ap:
 # ================================================================ intervals
 
 
-def _roots(fun, length: float, strict: bool) -> list[Interval]:
-    """Return the intervals of [0, 1] where ``fun`` < 0 (``strict``) or <= 0, for a
-    function 1-Lipschitz per metre of a leg ``length`` metres long."""
+def _roots(fun, length: float, strict: bool, lowest=None, step: float = STEP
+           ) -> list[Interval]:
+    """Return the intervals of [0, 1] where ``fun`` < 0 (``strict``) or <= 0, from samples
+    ``step`` metres apart along a leg ``length`` metres long, each change refined by Brent's
+    method. ``lowest(t0, t1)``, the least value of ``fun`` on [t0, t1] (exact), settles a
+    gap whose two ends hold not: one whose value may dip below 0 by the function's
+    Lipschitz bound (1 per metre) is asked, and split while its least value is below
+    -:data:`DIP`, until a sample lands in the dip."""
     from scipy.optimize import brentq  # seconds to import: only a 3-D verification pays
 
-    n = max(2, math.ceil(length / STEP) + 1)
+    n = max(2, math.ceil(length / step) + 1)
     t = list(np.linspace(0.0, 1.0, n))
     v = list(fun(np.asarray(t)))
-    lip = max(length, 1e-12)
     i = 0
-    # a gap whose ends are both outside may hide a dip: split it until the bound clears it
-    while i < len(t) - 1:
-        lo, hi = v[i], v[i + 1]
-        width = t[i + 1] - t[i]
-        if (lo > 0 and hi > 0 and (lo + hi) / 2 - lip * width / 2 < 0 and width > _TOUCH):
+    while lowest is not None and i < len(t) - 1:
+        lo, hi, width = v[i], v[i + 1], t[i + 1] - t[i]
+        if (lo > 0 and hi > 0 and (lo + hi) / 2 - length * width / 2 < 0 and width > _TOUCH
+                and lowest(t[i], t[i + 1]) < -DIP):
             mid = (t[i] + t[i + 1]) / 2
             t.insert(i + 1, mid)
             v.insert(i + 1, float(fun(np.array([mid]))[0]))
@@ -162,8 +173,12 @@ def _raw_intervals(ap: _Ap, a: np.ndarray, b: np.ndarray) -> list[Interval]:
     if ap.solid is not None:
         if ap.solid.segment_distance(a, b) >= ap.radius:
             return []
+
+        def lowest(t0: float, t1: float) -> float:
+            return ap.solid.segment_distance(a + t0 * (b - a), a + t1 * (b - a)) - ap.radius
+
         return _roots(lambda t: ap.solid.distance(a + t[:, None] * (b - a)) - ap.radius,
-                      length, strict=True)
+                      length, strict=True, lowest=lowest)
     plan = _plan_intervals(ap.region.shape, a, b)
     if ap.band is not None:
         z = _band_interval(a[2], b[2], *ap.band)
@@ -181,7 +196,8 @@ def _raw_intervals(ap: _Ap, a: np.ndarray, b: np.ndarray) -> list[Interval]:
             return -band_depth(ap.profile, p + t[:, None] * (q - p), ap.half)
 
         out += [(lo + s0 * (hi - lo), lo + s1 * (hi - lo))
-                for s0, s1 in _roots(gap, float(np.linalg.norm(q - p)), strict=False)]
+                for s0, s1 in _roots(gap, float(np.linalg.norm(q - p)), strict=False,
+                                     step=BAND_STEP)]
     return out
 
 
