@@ -181,5 +181,5 @@ def test_a_graze_is_no_entry_and_a_shallow_dip_between_samples_is():
     assert path_letters3d(ws, [(1, 3, 2.5), (17, 3, 2.5)]) == [frozenset()]  # at the radius
     # passing 1e-4 m inside the radius beside it: an entry about 2 cm long, shorter than the
     # 5 cm between samples; a start off the grid of samples
-    dip = [(1.013, 3.4999, 1), (17, 3.4999, 1)]
+    dip = [(1.035, 3.4999, 1), (17, 3.4999, 1)]  # no sample lands in the entry
     assert [sorted(a) for a in path_letters3d(ws, dip)] == [[], ["hedge", "obs"], []]
