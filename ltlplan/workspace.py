@@ -870,7 +870,7 @@ def _corridor_z(r: _Reader, d: dict, where: str, line: Obstacle, width: float) -
     if min(z for _, z in profile) - width / 2 < 0:
         raise r.fail(f"{where}.offset", "the corridor's band reaches below the ground; "
                      "raise offset or reduce width")
-    return {"z_profile": tuple(profile), "z_half": width / 2}
+    return {"z_profile": tuple(profile), "z_half": width / 2, "z_line": line.core}
 
 
 def _read_origin(r: _Reader, value, out: dict) -> None:

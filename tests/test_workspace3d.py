@@ -237,3 +237,20 @@ def test_import_3d_flag_via_cli(cli, tmp_path):
     proc = cli("import", GIS / "line_a.osm", "-o", tmp_path / "site.yaml", "--3d")
     assert proc.returncode == 0, proc.stderr
     assert load_workspace(tmp_path / "site.yaml").is_3d
+
+
+def test_corridor_band_survives_the_tube():
+    from dataclasses import replace
+
+    from ltlplan.geometry.labels import tube_regions
+    from ltlplan.geometry.solids import band_depth
+
+    line = _line(points=[[0, 1], [6, 1]], heights=[10, 14], sag=[1, 3])
+    ws = workspace_from_dict(_site(lines=[line], inspections=[
+        {"name": "insp", "line": "span", "standoff": 1.0, "width": 0.8, "offset": 3}]), FILE)
+    corridor = next(r for r in ws.regions if r.name == "insp")
+    shrunk = next(r for r in tube_regions(ws.regions, {"insp": 1}, 0.1) if r.name == "insp")
+    assert type(shrunk.shape).__name__ != "Corridor"
+    pts = np.array([[3.0, 0.0, 14.0], [3.0, 0.0, 20.0]])
+    assert np.array_equal(band_depth(shrunk, pts), band_depth(corridor, pts))
+    assert band_depth(replace(corridor, z_half=0.0), pts[:1])[0] < band_depth(corridor, pts[:1])[0]

@@ -692,6 +692,9 @@ class Region:
     z: tuple[float, float] | None = None
     z_profile: tuple[tuple[float, float], ...] = ()
     z_half: float = 0.0
+    #: the line (plan) the profile's metres are measured along (kept when a tube replaces
+    #: the corridor's shape by a polygon)
+    z_line: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.shape, RegionShape):
@@ -724,7 +727,7 @@ class Region:
             return self
         dx, dy = self.velocity[0] * t, self.velocity[1] * t
         return Region(self.name, translated(self.shape, dx, dy), z=self.z,
-                      z_profile=self.z_profile, z_half=self.z_half)
+                      z_profile=self.z_profile, z_half=self.z_half, z_line=self.z_line)
 
     @property
     def bounds(self) -> Box:

@@ -678,7 +678,8 @@ def band_depth(region, points, half: float | None = None) -> np.ndarray:
         return np.full(len(pts), np.inf)
     s_at, z_at = np.asarray(region.z_profile, dtype=float).T
     slope = float(np.abs(np.diff(z_at) / np.maximum(np.diff(s_at), 1e-12)).max())
-    s = shapely.line_locate_point(_line_of(region.shape.line), shapely.points(pts[:, :2]))
+    line = region.z_line or region.shape.line
+    s = shapely.line_locate_point(_line_of(line), shapely.points(pts[:, :2]))
     gap = (region.z_half if half is None else half) - np.abs(pts[:, 2] - np.interp(s, s_at, z_at))
     return gap / math.hypot(1.0, slope)
 
