@@ -458,10 +458,14 @@ class Solid:
         fp = self.footprint
         return fp.core_box if hasattr(fp, "core_box") else fp.bounds
 
-    def _footprint_distance(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The 2-D distance to the footprint's core (0 inside) and its unit normal."""
-        d, n = self.footprint.distance_and_normal(xy)
-        if not hasattr(self.footprint, "core_box"):  # a region shape: signed
+    def _footprint_distance(self, xy: np.ndarray, gradient: bool = True):
+        """The 2-D distance to the footprint's core (0 inside) and its unit normal (None
+        without ``gradient``)."""
+        fp = self.footprint
+        if not gradient and hasattr(fp, "core_box"):  # an obstacle: its core distance
+            return fp.distance(xy), None
+        d, n = fp.distance_and_normal(xy)
+        if not hasattr(fp, "core_box"):  # a region shape: signed
             d = np.maximum(d, 0.0)
         return d, n
 
@@ -494,19 +498,21 @@ class Solid:
         idx = np.flatnonzero(near)
         for lo in range(0, len(idx), _CHUNK):
             rows = idx[lo:lo + _CHUNK]
-            d, g = (self._prism(pts[rows]) if self.is_prism
+            d, g = (self._prism(pts[rows], gradient) if self.is_prism
                     else self._conductor(pts[rows], cutoff))
             dist[rows] = d
-            grad[rows] = g
+            if gradient:
+                grad[rows] = g
         return (dist, grad) if gradient else (dist, None)
 
-    def _prism(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        d2, n2 = self._footprint_distance(p[:, :2])
+    def _prism(self, p: np.ndarray, gradient: bool = True):
+        d2, n2 = self._footprint_distance(p[:, :2], gradient)
         dz = np.maximum(np.maximum(self.bottom - p[:, 2], p[:, 2] - self.top), 0.0)
-        up = np.where(p[:, 2] > self.top, 1.0, -1.0)
         d = np.hypot(d2, dz)
-        g = _unit3(np.column_stack([n2 * d2[:, None], up * dz]))
-        return d, g
+        if not gradient:
+            return d, None
+        up = np.where(p[:, 2] > self.top, 1.0, -1.0)
+        return d, _unit3(np.column_stack([n2 * d2[:, None], up * dz]))
 
     def _conductor(self, p: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
         """Branch and bound over the sheets: a probe of each gives an upper bound, a sheet

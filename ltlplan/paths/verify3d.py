@@ -171,7 +171,8 @@ def _intervals(ap: _Ap, a: np.ndarray, b: np.ndarray) -> list[Interval]:
 def _raw_intervals(ap: _Ap, a: np.ndarray, b: np.ndarray) -> list[Interval]:
     length = float(np.linalg.norm(b - a))
     if ap.solid is not None:
-        if ap.solid.segment_distance(a, b) >= ap.radius:
+        box = (np.minimum(a, b), np.maximum(a, b))
+        if _box_gap(box, ap.solid.bbox) >= ap.radius or ap.solid.segment_distance(a, b) >= ap.radius:
             return []
 
         def lowest(t0: float, t1: float) -> float:
@@ -331,16 +332,33 @@ def path_clearance3d(ws: Workspace, points, exempt: frozenset[str] = frozenset()
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     legs = list(itertools.pairwise(pts)) or [(pts[0], pts[0])]
+    boxes = [(np.minimum(a, b), np.maximum(a, b)) for a, b in legs]
     best = (math.inf, None, None)
     phys = (math.inf, None, None)
     for solid in solids_of(ws):
         if solid.name in exempt:
             continue
-        for k, (a, b) in enumerate(legs):
-            d = solid.segment_distance(a, b)
-            best = min(best, (d - solid.safety_radius, solid.name, k), key=lambda x: x[0])
-            phys = min(phys, (d - solid.physical_radius, solid.name, k), key=lambda x: x[0])
+        # the gap between a leg's box and the solid's bounds the leg's distance from below:
+        # legs are asked nearest first, and the rest once the bound clears both minima
+        lower = [_box_gap(box, solid.bbox) for box in boxes]
+        for k in np.argsort(lower, kind="stable"):
+            if (lower[k] - solid.safety_radius >= best[0]
+                    and lower[k] - solid.physical_radius >= phys[0]):
+                break
+            d = solid.segment_distance(*legs[k])
+            best = min(best, (d - solid.safety_radius, solid.name, int(k)), key=_first)
+            phys = min(phys, (d - solid.physical_radius, solid.name, int(k)), key=_first)
     return Clearance(*best, *phys)
+
+
+def _first(item):
+    return (item[0], item[2] if item[2] is not None else -1)
+
+
+def _box_gap(box, bbox) -> float:
+    lo, hi = box
+    gap = np.maximum(np.maximum(np.asarray(bbox[:3]) - hi, lo - np.asarray(bbox[3:])), 0.0)
+    return float(np.sqrt(gap @ gap))
 
 
 def _margins(ws: Workspace, path: np.ndarray) -> list[MarginEntry]:
@@ -351,6 +369,8 @@ def _margins(ws: Workspace, path: np.ndarray) -> list[MarginEntry]:
         ap = _Ap(solid.name, solid=solid, radius=solid.safety_radius)
         nearest, inside = math.inf, 0.0
         for a, b in legs:
+            if _box_gap((np.minimum(a, b), np.maximum(a, b)), solid.bbox) >= ap.radius:
+                continue  # this leg cannot come inside the radius
             nearest = min(nearest, solid.segment_distance(a, b))
             inside += sum(hi - lo for lo, hi in _intervals(ap, a, b)) * float(
                 np.linalg.norm(b - a))
