@@ -351,16 +351,6 @@ def _holds_all(outer, inner) -> bool:
     return shapely.area(shapely.difference(inner, outer)) <= 1e-9 * max(shapely.area(inner), 1.0)
 
 
-def _keep_line(region: Region, shape):
-    """``shape`` (a region's, through the tube) with the ``line`` of the region's corridor
-    kept on it: a 3-D corridor's band follows that line (issue 23,
-    :func:`ltlplan.geometry.solids.band_depth`)."""
-    line = getattr(region.shape, "line", None)
-    if line is not None and getattr(region, "z_profile", ()) and not hasattr(shape, "line"):
-        object.__setattr__(shape, "line", line)
-    return shape
-
-
 def tube_regions(regions, polarity: dict[str, int], tube: float,
                  deep: frozenset[str] = frozenset()) -> tuple[Region, ...]:
     """Return ``regions`` as the robust labels read them, for a path whose flight strays up
@@ -397,9 +387,9 @@ def tube_regions(regions, polarity: dict[str, int], tube: float,
                         and not _holds_all(g, mine)]
             union = (shapely.union_all([mine, *touching])
                      if touching and r.name not in deep else None)
-            out.append(replace(r, shape=_keep_line(r, _shrunk(r, union, tube))))
+            out.append(replace(r, shape=_shrunk(r, union, tube)))
         elif sign == -1:
-            out.append(replace(r, shape=_keep_line(r, _grown(r, tube))))
+            out.append(replace(r, shape=_grown(r, tube)))
         else:
             out.append(r)
     return tuple(out)
