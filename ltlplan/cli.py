@@ -398,6 +398,28 @@ def _plan_ending(result, out_format, end, laps, as_json):
     return plan_ending(result, end, result.workspace.start[:2], laps)
 
 
+def profile_file(plot_file) -> str:
+    """The file a 3-D plan's profile (side view) goes to beside ``--plot FILE``:
+    ``FILE``'s stem with ``.profile`` before its suffix.
+
+    >>> profile_file("out/plan.png")
+    'out/plan.profile.png'
+    """
+    from pathlib import Path
+
+    path = Path(plot_file)
+    return str(path.with_name(f"{path.stem}.profile{path.suffix}"))
+
+
+def _save_profile(result, output) -> None:
+    """Save alt-core's profile figure of a 3-D plan (its path from the start's height)."""
+    from ltlplan.paths.waypoints import has_z
+    from ltlplan.plots_profile import save_profile
+
+    points = result.path3d.vertices() if has_z(result.waypoints) else None
+    save_profile(result.workspace, output, points)
+
+
 def _write_plan_outputs(result, output, out_format, laps, end, dot_file, plot_file,
                         allow_margin=False, ending=None, map_file=None, drone=None):
     """Write -o, --dot, --plot and --map together: all are complete before any is renamed."""
@@ -418,6 +440,8 @@ def _write_plan_outputs(result, output, out_format, laps, end, dot_file, plot_fi
             if result.sortie_plan:  # issue 21: sorties coloured, photos, battery panel
                 from ltlplan.plots_energy import save_sorties as save_plan
             save_plan(result, stage.path(plot_file))
+            if result.workspace.is_3d:  # issue 23: the side view beside the plan view
+                _save_profile(result, stage.path(profile_file(plot_file)))
         warnings = []
         if output and result.lasso is not None:
             from ltlplan.export.formats import write_plan
@@ -799,11 +823,14 @@ class _Origin(click.ParamType):
 @click.option("--station", "stations", type=_Origin(), multiple=True,
               help="A landing site for battery swaps, LAT,LON (repeatable; the start is "
                    "always one).")
+@click.option("--3d", "three_d", is_flag=True, help="A 3-D site: tower tops (OSM height, "
+              "else by voltage), attachment heights, sags and a flight band (README: "
+              "Altitude).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @_with(_global_flags)
 @_guarded
 def import_(files, output, origin, altitude, resolution, clearances, standoff, width,
-            map_file, drone, stations, as_json):
+            map_file, drone, stations, as_json, three_d=False):
     """Make a workspace from OpenStreetMap (.osm, Overpass JSON), GeoJSON or KML files."""
     from ltlplan.export.files import check_output
     from ltlplan.gis import import_site, write_site
@@ -814,9 +841,14 @@ def import_(files, output, origin, altitude, resolution, clearances, standoff, w
 
         check_distinct({"-o": output, "--map": map_file})
         check_output(map_file, MAP_SUFFIXES)
+    heights = None
+    if three_d:
+        from ltlplan.gis.heights import Heights
+
+        heights = Heights()
     result = import_site(files, origin=origin, altitude=altitude, resolution=resolution,
                          clearances=clearances, standoff=standoff, width=width, drone=drone,
-                         stations=stations)
+                         stations=stations, heights=heights)
     write_site(result, output)
     if map_file:
         from ltlplan.maps import save_map

@@ -94,7 +94,7 @@ def _attempt(site: _Site, ws: Workspace, relaxed: bool, progress: Progress,
     read through the site's tube."""
     polarity = site.polarity if polarity is None else polarity
     tubed = replace(ws, regions=site.regions)
-    found = attempt(site.mission, ws, lambda r: build_grid(tubed, r, polarity), relaxed,
+    found = attempt(site.mission, ws, _grid_of(site, tubed, polarity), relaxed,
                     progress, tubed=tubed)
     deep: frozenset[str] = frozenset()
     while True:
@@ -107,11 +107,21 @@ def _attempt(site: _Site, ws: Workspace, relaxed: bool, progress: Progress,
         deep |= shallow
         tubed = replace(ws, regions=tube_regions(site.bare.regions, site.polarity,
                                                  site.inflate, deep))
-        again = attempt(site.mission, ws, lambda r, t=tubed: build_grid(t, r, polarity),
+        again = attempt(site.mission, ws, _grid_of(site, tubed, polarity),
                         relaxed, progress, tubed=tubed)
         if again.verified or again.lasso is None:
             return again if again.verified else found
         found = again
+
+
+def _grid_of(site: _Site, tubed: Workspace, polarity: dict[str, int]):
+    """The grid builder of an attempt on ``tubed``: the plane's, or on a 3-D site the
+    voxels' (:mod:`ltlplan.transys.grid3d`, the regions' z bands read through the tube)."""
+    if tubed.is_3d:
+        from ltlplan.transys.grid3d import build_grid3d
+
+        return lambda r: build_grid3d(tubed, r, polarity, tube=site.inflate)
+    return lambda r: build_grid(tubed, r, polarity)
 
 
 def optimal_run(grid: GridTS, automaton: Automaton, alpha: float = 1.0
@@ -195,6 +205,18 @@ def _next_resolution(site: _Site, tried: Attempt, relaxed: bool, res: float) -> 
     return finer if unseen else None
 
 
+def _refined(ws: Workspace, res: float) -> Workspace:
+    """``ws`` at resolution ``res``; on a 3-D site its layers refined in proportion (a thin
+    z band needs thin voxels as a thin region needs small cells)."""
+    if res == ws.resolution or not ws.is_3d:
+        return replace(ws, resolution=res)
+    from ltlplan.geometry.solids import Band
+
+    band = ws.band
+    step = band.resolution * res / ws.resolution
+    return replace(ws, resolution=res, altitude_band=Band(band.min, band.max, step))
+
+
 def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[Attempt, _Refined]:
     """Return the first verified attempt, refining the grid where no plan verifies but one
     might exist (the optimistic labels have a lasso); else the last attempt with a lasso, or
@@ -203,7 +225,7 @@ def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[Attempt, _Re
     memory)."""
     last, res, refined = None, site.planned.resolution, _Refined(site.planned.resolution, False)
     for k in itertools.count():
-        ws = replace(site.planned, resolution=res)
+        ws = _refined(site.planned, res)
         if k:
             # a blocker that no resolution removes: refining would only cost time and memory
             if continuous_blocker(site.planned, site.spec, relaxed, site.targets):
@@ -276,7 +298,8 @@ def _stats(automaton: Automaton, product: Product | None, stats: SearchStats,
                     "cycle_searches": stats.cycle_searches},
         "grid": {"nx": grid.nx, "ny": grid.ny, "cells": grid.num_cells,
                  "cells_kept": grid.cells_kept,
-                 "resolution": grid.resolution, "connectivity": len(grid.moves) - 1},
+                 "resolution": grid.resolution, "connectivity": len(grid.moves) - 1,
+                 **({"nz": grid.nz, "layers": list(grid.layers)} if grid.nz > 1 else {})},
     }
 
 
@@ -359,6 +382,10 @@ def _reason(site: _Site, classification: str, chosen: Attempt, safe: Attempt,
             reason += f" (with safety radii{_memory_note(refined)})"
     else:
         reason = _infeasible_reason(site, chosen, safe, refined, warned)
+        if chosen.grid.nz > 1:  # the diagnosis reads the site in plan view
+            reason = (f"no accepting run on the voxel grid ({chosen.grid.nz} layers, "
+                      f"{chosen.grid.layers[0]:g}-{chosen.grid.layers[-1]:g} m); in plan view, "
+                      f"where every obstacle stands from the ground up: {reason}")
         cuts = mask_cuts(chosen.grid, [ap for ap, sign in site.polarity.items() if sign >= 0])
         if cuts:  # the mask, not the site: say so first
             reason = (f"grid.mask: the cells within {site.bare.mask_buffer:g} m kept by the "
@@ -402,6 +429,8 @@ def _flight_length(ws: Workspace, attempt: Attempt, laps: int) -> float | None:
     path)."""
     if attempt.lasso is None or not attempt.waypoints:
         return None
+    if attempt.grid.nz > 1:  # climbs are flown too
+        return LassoPath.of(attempt.waypoints, ws.start3, laps, z=True).length()
     return LassoPath.of(attempt.waypoints, ws.start[:2], laps).length()
 
 

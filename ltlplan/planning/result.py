@@ -40,9 +40,14 @@ class RunPoint:
     x: float
     y: float
     labels: tuple[str, ...]
+    #: the voxel's altitude on a 3-D site (None on a plane grid: no ``z`` key)
+    z: float | None = None
 
     def to_dict(self) -> dict:
-        return {"x": self.x, "y": self.y, "labels": list(self.labels)}
+        out = {"x": self.x, "y": self.y, "labels": list(self.labels)}
+        if self.z is not None:
+            out["z"] = self.z
+        return out
 
 
 @dataclass(frozen=True)
@@ -115,6 +120,16 @@ class PlanResult:
         a workspace), flown once."""
         start = None if self.workspace is None else self.workspace.start[:2]
         return LassoPath.of(self.waypoints, start)
+
+    @property
+    def path3d(self) -> LassoPath:
+        """The path of a 3-D plan in (x, y, z) from the start's (x, y, z) (:attr:`path` is
+        its plan view, as every 2-D reader takes it); a 2-D plan's :attr:`path`."""
+        from ltlplan.paths.waypoints import has_z
+
+        if self.workspace is None or not has_z(self.waypoints):
+            return self.path
+        return LassoPath.of(self.waypoints, self.workspace.start3, z=True)
 
     @property
     def feasible(self) -> bool:
