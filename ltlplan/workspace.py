@@ -40,7 +40,7 @@ from ltlplan.geometry import (
     Region,
     line_length,
 )
-from ltlplan.geometry.solids import Band, catenary_points, solid_of
+from ltlplan.geometry.solids import Band, catenary_lowest, catenary_points, solid_of
 from ltlplan.textfile import read_text
 
 NAME_RE = re.compile(r"[a-z_][a-z0-9_]*\Z")
@@ -792,8 +792,7 @@ def _check_above_ground(r: _Reader, where: str, line: Obstacle) -> None:
             h0, h1 = line.heights[k] + dz, line.heights[k + 1] + dz
             low = min(h0, h1)
             if low > 0:
-                low = float(catenary_points((*core[k], h0), (*core[k + 1], h1),
-                                            line.sag[k][1], 257)[:, 2].min())
+                low = catenary_lowest((*core[k], h0), (*core[k + 1], h1), line.sag[k][1])
             if low < 0:
                 what = f"wires[{i}] " if len(line.wires) > 1 else ""
                 raise r.fail(f"{where}.sag" if min(h0, h1) > 0 else f"{where}.wires[{i}]",

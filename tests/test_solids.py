@@ -255,3 +255,16 @@ def test_region_depth_is_the_prism_depth():
     plan = shapely.distance(shapely.points(pts[inside, :2]), box.exterior)
     zgap = np.minimum(pts[inside, 2] - 2, 6 - pts[inside, 2])
     assert np.allclose(depth[inside], np.minimum(plan, zgap))
+
+
+@FAST
+@given(spans)
+def test_lowest_point_against_dense_samples(span):
+    from ltlplan.geometry.solids import catenary_lowest
+
+    length, dh, ratio = span
+    p0, p1 = (0.0, 0.0, 30.0), (length, 0.0, 30.0 + 4 * dh)
+    sag = ratio * length / 2
+    dense = catenary_points(p0, p1, sag, 20001)[:, 2].min()
+    low = catenary_lowest(p0, p1, sag)
+    assert low <= dense + 1e-9 and dense - low <= 1e-4

@@ -32,6 +32,7 @@ __all__ = [
     "Curve",
     "Solid",
     "band_depth",
+    "catenary_lowest",
     "catenary_points",
     "conductor_curves",
     "line_sheets",
@@ -141,6 +142,21 @@ def catenary_points(p0, p1, sag: float, n: int) -> np.ndarray:
     z = _catenary_z(s * length, length, p0[2], p1[2], sag)
     z[0], z[-1] = p0[2], p1[2]
     return np.column_stack([xy, z])
+
+
+def catenary_lowest(p0, p1, sag: float) -> float:
+    """Return the lowest height of the catenary from ``p0`` to ``p1`` with ``sag`` (its
+    vertex where it lies within the span, else the lower end).
+
+    >>> round(catenary_lowest((0, 0, 20), (100, 0, 20), 3.0), 9), catenary_lowest((0, 0, 5), (10, 0, 30), 0.1)
+    (17.0, 5.0)
+    """
+    h0, h1 = float(p0[2]), float(p1[2])
+    length = math.hypot(p1[0] - p0[0], p1[1] - p0[1])
+    a, c = _catenary_shape(length, h1 - h0, sag)
+    if math.isinf(a) or not 0.0 < c < length:
+        return min(h0, h1)
+    return h0 + a * (1.0 - math.cosh(c / a))
 
 
 def span_sag(span: float, rule: float = 0.03) -> float:

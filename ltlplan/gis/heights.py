@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ltlplan.geometry.solids import catenary_points
+from ltlplan.geometry.solids import catenary_lowest
 from ltlplan.gis.clearances import parse_voltages
 
 __all__ = ["Heights", "lift", "line_heights", "span_sags", "tag_height", "tower_top"]
@@ -111,7 +111,7 @@ def span_sags(points, heights: list[float], rules: Heights) -> list[list[float]]
         lo, hi = (min(length ** 2 / (8 * c), cap) for c in (rules.c_cold, rules.c_hot))
         p0, p1 = (*pts[k], heights[k]), (*pts[k + 1], heights[k + 1])
         # on a steep span the low point lies below the lower end less the sag: shrink
-        while hi > 0 and catenary_points(p0, p1, hi, 257)[:, 2].min() < rules.ground_gap:
+        while hi > 0 and catenary_lowest(p0, p1, hi) < rules.ground_gap:
             hi *= 0.9
             lo = min(lo, hi)
         out.append([round(lo, 3), round(hi, 3)])
