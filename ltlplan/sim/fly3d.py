@@ -1,0 +1,246 @@
+"""The closed loop in 3-D: rollouts of the unicycle with a vertical channel along a 3-D path,
+stepped in lockstep over numpy batches with the 3-D law (:mod:`ltlplan.control.law3d`).
+
+A 2-D site never comes here: it flies the compiled loop (:mod:`ltlplan.sim.flight`) exactly
+as before. Obstacles are the site's solids (:func:`ltlplan.geometry.solids.solids_of`);
+they do not move and are all on the map (moving and unknown obstacles are 2-D only).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ltlplan import robustness
+from ltlplan.control.law3d import (
+    SIGMA_Z,
+    V_Z_MAX,
+    ControlLaw3,
+    Path3,
+    follow3,
+    locate3,
+    path_point3,
+    velocity_of_q,
+)
+from ltlplan.control.modes import NOMINAL
+from ltlplan.sim.dynamics import NoiseStream, unicycle3_step
+from ltlplan.sim.records import END_TOL, STOP_TOL, STUCK_PROGRESS, step_count
+from ltlplan.workspace import AUTO, Workspace
+
+__all__ = ["Rollouts3", "fly3d", "law3d", "start3", "vertical_limits"]
+
+
+@dataclass(frozen=True)
+class Rollouts3:
+    """The raw outcome of 3-D rollouts: per-step arrays (S, B, ...), as
+    :class:`ltlplan.sim.flight.Rollouts` with the state (x, y, theta, z) and v_z.
+
+    Rows past a rollout's end (``alive`` False) repeat its final state with zero inputs."""
+
+    t: np.ndarray
+    states: np.ndarray  # (S, B, 4)
+    v: np.ndarray
+    omega: np.ndarray
+    v_z: np.ndarray
+    lam: np.ndarray
+    mode: np.ndarray
+    alive: np.ndarray
+    s: np.ndarray  # (S, B) arc length of the body's projection on the path (3-D)
+    cross_track: np.ndarray  # (S, B) 3-D distance to the path
+    steps: np.ndarray
+    time_to_goal: np.ndarray  # NaN where the path's end was never reached
+    lap_step: np.ndarray
+    stuck_step: np.ndarray
+    relaxed_steps: np.ndarray
+    fallback_steps: np.ndarray
+
+    def points(self, k: int) -> np.ndarray:
+        """The body positions (n, 3) = (x, y, z) of rollout ``k`` over its own steps."""
+        n = int(self.steps[k])
+        return self.states[:n, k][:, [0, 1, 3]]
+
+
+def vertical_limits(ws: Workspace) -> tuple[float, float]:
+    """Return (v_z_max, sigma_z) of the workspace's vertical channel (their defaults where
+    the workspace has no such keys)."""
+    return (float(getattr(ws.vehicle, "v_z_max", V_Z_MAX)),
+            float(getattr(ws.noise, "sigma_z", SIGMA_Z)))
+
+
+def start3(ws: Workspace) -> np.ndarray:
+    """Return the start state (x, y, theta, z) of a 3-D flight."""
+    x, y, theta = (float(v) for v in ws.start[:3])
+    z = float(ws.start3[2]) if hasattr(ws, "start3") else 0.0
+    return np.array([x, y, theta, z])
+
+
+def law3d(ws: Workspace, solids, mode: str = NOMINAL, noise_scale: float = 1.0,
+          path_length: float | None = None, backend: str = "fast") -> ControlLaw3:
+    """Return the 3-D law of ``ws`` over ``solids`` with the robust margins of
+    :func:`ltlplan.robustness.margins` (``controller.rho`` when it is a number)."""
+    m = robustness.margins(ws, noise_scale, path_length=path_length)
+    rho, rho_hard = m.rho, m.rho_hard
+    if ws.controller.rho != AUTO:
+        rho = rho_hard = float(ws.controller.rho)
+    v_z_max, _ = vertical_limits(ws)
+    return ControlLaw3(tuple(solids), ws.vehicle, ws.controller, v_z_max=v_z_max, rho=rho,
+                       rho_hard=rho_hard, mode=mode, backend=backend)
+
+
+def _solids(ws: Workspace):
+    from ltlplan.geometry.solids import solids_of
+
+    return solids_of(ws)
+
+
+class _Track:
+    """Each rollout's place on the path: projection, next stop, arrival, progress window."""
+
+    def __init__(self, path: Path3, runs: int, reach: float, carrot: float) -> None:
+        self.path, self.reach, self.carrot = path, reach, carrot
+        self.sp = np.zeros(runs)
+        self.ns = np.zeros(runs, dtype=np.int64)
+        self.reached = np.full(runs, -1, dtype=np.int64)
+        self.lap = np.full(runs, -1, dtype=np.int64)
+
+    def update(self, ids: np.ndarray, pos: np.ndarray, step: int) -> np.ndarray:
+        """Locate the bodies ``pos`` of rollouts ``ids`` at ``step`` and pass their stops;
+        return their 3-D cross-track distances."""
+        path, stops = self.path, self.path.stops
+        sp, cross = locate3(path, pos, self.sp[ids], self.reach)
+        ns = self.ns[ids]
+        last = len(stops) - 1
+        for _ in range(len(stops)):
+            stop_pt = path_point3(path, stops[ns])
+            close = (sp >= stops[ns] - self.carrot) & (
+                np.linalg.norm(pos - stop_pt, axis=1) < STOP_TOL)
+            move = (ns < last) & (close | (sp >= stops[ns] - END_TOL))
+            if not move.any():
+                break
+            sp = np.where(move, np.maximum(sp, stops[ns]), sp)
+            ns = ns + move
+        end_pt = path.points[-1]
+        close_end = (ns == last) & (np.linalg.norm(pos - end_pt, axis=1) < STOP_TOL)
+        arrive = (self.reached[ids] < 0) & ((sp >= path.length - END_TOL) | close_end)
+        self.reached[ids[arrive]] = step
+        lap = (self.lap[ids] < 0) & (0.0 <= path.lap) & (path.lap <= sp)
+        self.lap[ids[lap]] = step
+        self.sp[ids], self.ns[ids] = sp, ns
+        return cross
+
+    def stop_s(self, ids: np.ndarray) -> np.ndarray:
+        return self.path.stops[self.ns[ids]]
+
+    def passed_s(self, ids: np.ndarray) -> np.ndarray:
+        ns = self.ns[ids]
+        return np.where(ns > 0, self.path.stops[np.maximum(ns - 1, 0)], 0.0)
+
+
+def fly3d(ws: Workspace, path: Path3, runs: int = 1, seed: int = 0, noise_scale: float = 1.0,
+          mode: str = NOMINAL, solids=None, law: ControlLaw3 | None = None,
+          start: np.ndarray | None = None, t_max: float | None = None) -> Rollouts3:
+    """Return ``runs`` rollouts of the 3-D closed loop along ``path``, stepped in lockstep.
+
+    Each rollout starts at ``start`` (x, y, theta, z) (default: the workspace's start), flies
+    the 3-D follower's input through the 3-D safety filter (in the hold mode the potential
+    field to the start's look-ahead point) and ends ``hold_time`` after reaching the path's
+    end, where it made no progress for ``stuck_time``, or at ``t_max`` (default: the
+    robustness horizon of the path). Rollout k's noise comes from its own generator seeded
+    ``seed + k`` (four columns: w_x, w_y, w_theta, w_z), whatever the batch.
+    """
+    if law is None:
+        law = law3d(ws, _solids(ws) if solids is None else solids, mode, noise_scale,
+                    path.length)
+    p = ws.controller
+    dt = float(p.dt)
+    _, sigma_z = vertical_limits(ws)
+    sigma = np.asarray(ws.noise.sigma, dtype=float) * noise_scale
+    sigma_z *= noise_scale
+    noisy = bool((sigma > 0).any() or sigma_z > 0)
+    S = step_count(robustness.horizon(ws, path.length) if t_max is None else t_max, dt)
+    x0 = start3(ws) if start is None else np.asarray(start, dtype=float)
+    state = np.tile(x0, (runs, 1))
+    rec = _Recording(S, runs)
+    reach = 2.0 * law.vehicle.v_max * dt + 4.0 * max(float(sigma.max()), sigma_z) * math.sqrt(dt)
+    track = _Track(path, runs, reach, law.carrot)
+    stream = NoiseStream(seed, runs, columns=4) if noisy else None
+    draws = np.zeros((runs, stream.block if stream else 1, 4))
+    v_prev = np.zeros(runs)
+    done = np.zeros(runs, bool)
+    stuck_at = np.full(runs, -1, dtype=np.int64)
+    hold_steps, stuck_steps = round(p.hold_time / dt), round(p.stuck_time / dt)
+    look = law.look
+    hold_q = x0[[0, 1, 3]] + look * np.array([math.cos(x0[2]), math.sin(x0[2]), 0.0])
+    for step in range(S):
+        ids = np.flatnonzero(~done)
+        if not ids.size:
+            break
+        if stream is not None and step % stream.block == 0:
+            draws[ids] = stream.draw_block(ids)
+        X = state[ids]
+        c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
+        q = np.c_[X[:, 0] + look * c, X[:, 1] + look * s, X[:, 3]]
+        bar = law.barriers(q)
+        pos = X[:, [0, 1, 3]]
+        if law.holds:
+            cross = np.zeros(len(ids))
+            mu_nom = law.potential(X, q, hold_q, bar)
+        else:
+            cross = track.update(ids, pos, step)
+            u_nom = follow3(law, X, track.sp[ids], track.stop_s(ids), track.passed_s(ids),
+                            v_prev[ids], track.reached[ids] >= 0, path, dt)
+            mu_nom = velocity_of_q(X[:, 2], u_nom, look)
+        inp = law.filtered(X, mu_nom, bar)
+        rec.write(step, ids, X, inp, law.recorded_mode(inp.fallback), track.sp[ids], cross)
+        noise = draws[ids, step % draws.shape[1]] if stream is not None else None
+        state[ids] = unicycle3_step(X, inp.v, inp.omega, inp.v_z, dt, noise, sigma, sigma_z)
+        v_prev[ids] = inp.v
+        rec.steps[ids] = step + 1
+        ra = track.reached[ids]
+        finished = (ra >= 0) & (step - ra >= hold_steps)
+        if not law.holds and stuck_steps > 0 and step >= stuck_steps:
+            lazy = (ra < 0) & (track.sp[ids] - rec.s[step - stuck_steps, ids] < STUCK_PROGRESS)
+            stuck_at[ids[lazy]] = step
+            finished |= lazy
+        done[ids[finished]] = True
+    return rec.rollouts(dt, state, track, stuck_at)
+
+
+class _Recording:
+    """The per-step arrays of :class:`Rollouts3`, filled as the loop goes."""
+
+    def __init__(self, S: int, runs: int) -> None:
+        self.x = np.zeros((S, runs, 4))
+        self.u = np.zeros((S, runs, 3))
+        self.lam = np.zeros((S, runs))
+        self.mode = np.zeros((S, runs), dtype=np.int8)
+        self.alive = np.zeros((S, runs), bool)
+        self.s = np.zeros((S, runs))
+        self.cross = np.zeros((S, runs))
+        self.steps = np.zeros(runs, dtype=np.int64)
+        self.relaxed = np.zeros(runs, dtype=np.int64)
+        self.fallback = np.zeros(runs, dtype=np.int64)
+
+    def write(self, step, ids, X, inp, mode, sp, cross) -> None:
+        self.x[step, ids] = X
+        self.u[step, ids] = np.c_[inp.v, inp.omega, inp.v_z]
+        self.lam[step, ids], self.mode[step, ids] = inp.lam, mode
+        self.alive[step, ids] = True
+        self.s[step, ids], self.cross[step, ids] = sp, cross
+        self.relaxed[ids] += inp.relaxed
+        self.fallback[ids] += inp.fallback
+
+    def rollouts(self, dt, state, track, stuck_at) -> Rollouts3:
+        used = int(self.steps.max()) if len(self.steps) else 0
+        x, s = self.x[:used], self.s[:used]
+        for k, n in enumerate(self.steps):
+            # rows past a rollout's end repeat its final state and arc length
+            x[n:, k], s[n:, k] = state[k], track.sp[k]
+        ttg = np.where(track.reached >= 0, (track.reached + 1) * dt, np.nan)
+        mode = self.mode[:used]
+        return Rollouts3(np.arange(used) * dt, x, self.u[:used, :, 0], self.u[:used, :, 1],
+                         self.u[:used, :, 2], self.lam[:used], mode, self.alive[:used], s,
+                         self.cross[:used], self.steps.copy(), ttg, track.lap.copy(),
+                         stuck_at, self.relaxed.copy(), self.fallback.copy())
