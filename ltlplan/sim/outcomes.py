@@ -102,14 +102,39 @@ def unsafe_detail(ws: Workspace, t: np.ndarray, xy: np.ndarray, relaxed: bool) -
         zones = [(ob.keep_out(relaxed=True), hard, 0)]
         if not relaxed and ob.relaxable:
             zones.append((ob.safety_radius, "safety_radius", 1))
-        for radius, zone, rank in zones:
-            inside = np.flatnonzero(d < radius)
-            if inside.size:
-                deep = int(np.argmin(d))
-                found.append((rank, float(t[inside[0]]), {
-                    "obstacle": ob.name, "zone": zone, "depth": float(radius - d[deep]),
-                    "t": float(t[inside[0]]), "position": _point(xy, inside[0]),
-                    "t_deepest": float(t[deep])}))
+        _entered(found, ob.name, d, zones, t, lambda i: _point(xy, i))
+    if not found:
+        return None
+    return min(found, key=lambda f: (f[0], f[1]))[2]
+
+
+def _entered(found: list, name: str, d: np.ndarray, zones, t: np.ndarray, point) -> None:
+    """Append to ``found`` each of the ``zones`` (radius, zone, rank) that the distances
+    ``d`` enter: (rank, time first entered, detail), ``point(i)`` the position of sample i."""
+    for radius, zone, rank in zones:
+        inside = np.flatnonzero(d < radius)
+        if inside.size:
+            deep = int(np.argmin(d))
+            found.append((rank, float(t[inside[0]]), {
+                "obstacle": name, "zone": zone, "depth": float(radius - d[deep]),
+                "t": float(t[inside[0]]), "position": point(inside[0]),
+                "t_deepest": float(t[deep])}))
+
+
+def unsafe_detail_3d(t: np.ndarray, points: np.ndarray, solids, relaxed: bool) -> dict | None:
+    """Return what makes a 3-D trajectory ``points`` (n, 3) unsafe, as :func:`unsafe_detail`
+    does in the plane, from each solid's 3-D distance (``position`` is then (x, y, z)); None
+    when it is safe."""
+    found = []
+    for solid in solids:
+        if solid.kind == "region":
+            continue
+        d = np.asarray(solid.distance(points))
+        hard = "physical_radius" if solid.relaxable else "line_clearance"
+        zones = [(solid.physical_radius, hard, 0)]
+        if not relaxed and solid.relaxable:
+            zones.append((max(solid.safety_radius, solid.physical_radius), "safety_radius", 1))
+        _entered(found, solid.name, d, zones, t, lambda i: [float(v) for v in points[i]])
     if not found:
         return None
     return min(found, key=lambda f: (f[0], f[1]))[2]
@@ -274,7 +299,8 @@ def run_outcome(ws: Workspace, formula, plan_goals: Sequence[frozenset[str]],
                 mode: np.ndarray | None = None, *, t_done: float | None,
                 relaxed: bool = False, cycle_start: int | None = None,
                 letters: Sequence[Sequence[str]] | None = None,
-                stuck_time: float | None = None, stuck_at: int | None = None) -> Outcome:
+                stuck_time: float | None = None, stuck_at: int | None = None,
+                points3: np.ndarray | None = None, solids=None) -> Outcome:
     """Return the :class:`Outcome` of one run from its samples: times ``t`` (n,), body
     positions ``xy`` (n, 2), arc length along the tracked path ``s`` (n,) if known (without
     it no run is ``stuck``), recorded ``mode`` codes (n,) if known (a run ending in ``hold``
@@ -284,6 +310,8 @@ def run_outcome(ws: Workspace, formula, plan_goals: Sequence[frozenset[str]],
     cycle); ``letters`` the labels at ``xy`` if already computed; ``stuck_time`` defaults to
     ``ws.controller.stuck_time``. ``stuck_at`` is the sample at which the flight itself ended
     the run as stuck (the loop's own test, the same rule); without it, ``s`` decides.
+    ``points3`` (n, 3): the body's 3-D positions on a 3-D site; safety and the labels then
+    come from the 3-D ``solids`` (default :func:`ltlplan.geometry.solids.solids_of`).
 
     >>> from ltlplan.workspace import workspace_from_dict
     >>> ws = workspace_from_dict({"bounds": {"x": [0, 4], "y": [0, 2]},
@@ -306,7 +334,10 @@ def run_outcome(ws: Workspace, formula, plan_goals: Sequence[frozenset[str]],
         stuck = stuck_index(t, s, stuck_time or ws.controller.stuck_time, until)
     end = n if stuck is None else stuck + 1
     t, xy = t[:end], xy[:end]
-    if letters is None:
+    if points3 is not None:
+        unsafe, letters = _three_d(ws, t, np.asarray(points3, float)[:end], solids, relaxed,
+                                   letters)
+    elif letters is None:
         letters = labels_at(ws.obstacles, ws.regions, xy, relaxed=relaxed)
     letters = list(letters)[:end]
     t_end = float(t[-1]) if end else 0.0
@@ -314,7 +345,8 @@ def run_outcome(ws: Workspace, formula, plan_goals: Sequence[frozenset[str]],
     def out(name: str, detail: dict) -> Outcome:
         return Outcome(name, detail, t_end)
 
-    unsafe = unsafe_detail(ws, t, xy, relaxed)
+    if points3 is None:
+        unsafe = unsafe_detail(ws, t, xy, relaxed)
     if unsafe is not None:
         return out(UNSAFE, unsafe)
     bad = bad_prefix(formula, letters)
@@ -329,6 +361,17 @@ def run_outcome(ws: Workspace, formula, plan_goals: Sequence[frozenset[str]],
                            "s": None if s is None else _num(np.max(np.asarray(s)[:end])),
                            "nearest": nearest_barrier(ws, xy[stuck])})
     return _finish(ws, formula, plan_goals, t, xy, letters, t_done, cycle_start, out)
+
+
+def _three_d(ws, t, points, solids, relaxed, letters):
+    """The unsafe detail and the letters of a 3-D trajectory (the given letters kept)."""
+    from ltlplan.geometry.solids import solids_of
+    from ltlplan.sim.trace import letters_3d
+
+    solids = solids_of(ws) if solids is None else solids
+    if letters is None:
+        letters = letters_3d(ws, points, solids, relaxed=relaxed)
+    return unsafe_detail_3d(t, points, solids, relaxed), letters
 
 
 def _hold_start(mode: np.ndarray | None, n: int) -> int | None:

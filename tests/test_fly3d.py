@@ -1,0 +1,215 @@
+"""Tests of the 3-D flight (issue 23): the vertical channel, the 3-D barriers and QP, the 3-D
+follower and closed loop, and that 2-D sites fly exactly as before.
+
+Clearances are recomputed from the recorded trajectories with shapely (the plan-view
+distance to an obstacle's footprint) and the height above its top, independently of the
+solids the law used; QP answers are checked against their barrier rows recomputed from the
+returned inputs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from ltlplan.control.law3d import (
+    ControlLaw3,
+    barriers3,
+    follow3,
+    inputs_of_mu,
+    locate3,
+    path3,
+    velocity_of_q,
+)
+from ltlplan.sim.dynamics import NoiseStream, unicycle3_step, unicycle_step
+from ltlplan.sim.fly3d import fly3d
+from ltlplan.workspace import workspace_from_dict
+
+
+@dataclass(frozen=True)
+class Drum:
+    """A disc obstacle extruded from the ground to ``height``: the Solid interface the law
+    takes (distance to the core, its unit gradient, the radii)."""
+
+    name: str
+    center: tuple
+    radius: float
+    height: float
+    physical_radius: float = 0.2
+    safety_radius: float = 0.4
+    relaxable: bool = True
+    kind: str = "obstacle"
+
+    def distance_and_gradient(self, pts):
+        pts = np.asarray(pts, dtype=float).reshape(-1, 3)
+        dxy = pts[:, :2] - np.asarray(self.center)
+        r = np.hypot(dxy[:, 0], dxy[:, 1])
+        dh, dv = np.maximum(r - self.radius, 0.0), np.maximum(pts[:, 2] - self.height, 0.0)
+        d = np.hypot(dh, dv)
+        g = np.zeros_like(pts)
+        out = d > 0
+        u = dxy / np.maximum(r, 1e-12)[:, None]
+        g[out, :2] = u[out] * (dh[out] / d[out])[:, None]
+        g[out, 2] = dv[out] / d[out]
+        return d, g
+
+    def distance(self, pts):
+        return self.distance_and_gradient(pts)[0]
+
+
+def independent_distance(drum: Drum, pts: np.ndarray) -> np.ndarray:
+    """The 3-D distance of body positions to the drum, from shapely's plan-view distance to
+    its footprint and the height above its top."""
+    foot = shapely.Point(drum.center).buffer(drum.radius, quad_segs=256)
+    dh = shapely.distance(foot, shapely.points(pts[:, :2]))
+    return np.hypot(dh, np.maximum(pts[:, 2] - drum.height, 0.0))
+
+
+def site(**extra):
+    data = {"bounds": {"x": [0, 10], "y": [-3, 3]}, "grid": {"resolution": 0.5},
+            "start": {"x": 0.5, "y": 0.0, "theta": 0.0}}
+    data.update(extra)
+    return workspace_from_dict(data)
+
+
+HEDGE = Drum("hedge", (5.0, 0.0), 0.8, 1.0)
+
+
+# ---------------------------------------------------------------- dynamics
+
+
+def test_noise_stream_of_2d_sites_is_todays_and_3d_adds_a_column():
+    """Three columns (a 2-D site) are the generator's draws as they always were; four (a
+    3-D site) draw from the same per-rollout generators."""
+    three = NoiseStream(7, 2, block=16).draw_block(np.array([0, 1]))
+    for k in range(2):
+        assert np.array_equal(three[k], np.random.default_rng(7 + k).standard_normal((16, 3)))
+    four = NoiseStream(7, 2, block=16, columns=4).draw_block(np.array([1]))
+    assert np.array_equal(four[0], np.random.default_rng(8).standard_normal((16, 4)))
+
+
+def test_vertical_channel_leaves_the_planar_step_bit_for_bit():
+    rng = np.random.default_rng(0)
+    st = rng.normal(size=(50, 4))
+    v, w, vz = rng.normal(size=50), rng.normal(size=50), rng.normal(size=50)
+    noise = rng.normal(size=(50, 4))
+    sigma = np.array([0.02, 0.03, 0.01])
+    out = unicycle3_step(st, v, w, vz, 0.02, noise, sigma, 0.05)
+    assert np.array_equal(out[:, :3], unicycle_step(st[:, :3], v, w, 0.02, noise[:, :3], sigma))
+    assert np.allclose(out[:, 3], st[:, 3] + vz * 0.02 + math.sqrt(0.02) * 0.05 * noise[:, 3],
+                       rtol=0, atol=1e-15)
+
+
+# ---------------------------------------------------------------- the 3-D QP
+
+
+def test_qp_answers_satisfy_their_3d_barrier_rows():
+    """Near a low drum, with nominal velocities driving into it: every answer of the hard
+    QP (lambda = 1) keeps -g . mu <= alpha h - rho for each solid, mu recomputed from the
+    returned (v, omega, v_z), and the input bounds."""
+    ws = site()
+    solids = (HEDGE, Drum("tower", (5.0, 1.6), 0.3, 40.0, relaxable=False))
+    law = ControlLaw3(solids, ws.vehicle, ws.controller, v_z_max=0.5, rho=0.05, rho_hard=0.08)
+    rng = np.random.default_rng(3)
+    B = 400
+    states = np.c_[rng.uniform(3.0, 7.0, B), rng.uniform(-1.5, 2.5, B),
+                   rng.uniform(-np.pi, np.pi, B), rng.uniform(0.8, 2.5, B)]
+    c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
+    q = np.c_[states[:, 0] + law.look * c, states[:, 1] + law.look * s, states[:, 3]]
+    bar = barriers3(solids, q, law.look)
+    keep = bar.h_hard.min(axis=1) > 0.05
+    states, q = states[keep], q[keep]
+    bar = barriers3(solids, q, law.look)
+    nominal = np.c_[np.full(len(q), 0.0) + 5.0 - q[:, 0], -q[:, 1], 1.0 - q[:, 2]]
+    inp = law.filtered(states, nominal, bar)
+    mu = velocity_of_q(states[:, 2], np.c_[inp.v, inp.omega, inp.v_z], law.look)
+    hard = (inp.lam == 1.0) & ~inp.fallback
+    assert hard.sum() > 100
+    rho = np.where(bar.soft, law.rho, law.rho_hard)
+    for j in range(len(solids)):
+        lhs = -(bar.grad[:, j] * mu).sum(axis=1)
+        bound = np.minimum(law.params.alpha * bar.h_safe[:, j] - rho[j],
+                           law.params.alpha * bar.h_hard[:, j] - law.rho_hard)
+        assert np.all(lhs[hard] <= bound[hard] + 1e-7)
+    assert np.all(np.abs(inp.v_z) <= 0.5) and np.all(np.abs(inp.v) <= ws.vehicle.v_max)
+    # where the QP was not needed, the nominal input passes, clipped to the bounds
+    free = inp.lam == 0.0
+    u = inputs_of_mu(states[free, 2], nominal[free], law.look)
+    limits = np.array([ws.vehicle.v_max, ws.vehicle.omega_max, 0.5])
+    assert free.any()
+    assert np.allclose(np.c_[inp.v, inp.omega, inp.v_z][free], np.clip(u, -limits, limits))
+
+
+def test_follower_projection_moves_forward_along_a_climb():
+    path = path3([[0, 0, 1], [2, 0, 1], [2, 0, 3], [4, 0, 3]])
+    assert path.length == 6.0
+    sp, d = locate3(path, np.array([[2.05, 0.0, 2.0]]), np.array([2.5]), 1.0)
+    assert math.isclose(sp[0], 3.0) and math.isclose(d[0], 0.05)
+    ws = site()
+    law = ControlLaw3((), ws.vehicle, ws.controller, v_z_max=0.4)
+    u = follow3(law, np.array([[2.0, 0.0, 0.0, 1.5]]), np.array([2.5]), np.array([6.0]),
+                np.array([0.0]), np.array([0.0]), np.array([False]), path, 0.02)
+    assert 0 < u[0, 2] <= 0.4  # it climbs, within the bound
+
+
+# ---------------------------------------------------------------- the closed loop
+
+
+def test_flight_over_a_low_obstacle_keeps_its_3d_clearance():
+    """A path over a 1 m drum at 2 m: the body flies over it (not round it), and its 3-D
+    clearance recomputed from the trajectory keeps the safety radius in every run."""
+    ws = site()
+    path = path3([[0.5, 0, 1.8], [9.5, 0, 1.8]])
+    r = fly3d(ws, path, runs=3, seed=5, solids=(HEDGE,), start=np.array([0.5, 0, 0, 1.8]),
+              t_max=25.0)
+    for k in range(3):
+        pts = r.points(k)
+        assert np.isfinite(r.time_to_goal[k])
+        over = np.abs(pts[:, 0] - 5.0) < 0.2
+        assert over.any() and np.all(np.abs(pts[over, 1]) < HEDGE.radius)
+        assert independent_distance(HEDGE, pts).min() >= HEDGE.safety_radius
+
+
+def test_climb_rate_bound_holds_in_the_recorded_inputs():
+    """A steep climb with v_z_max = 0.3: the recorded v_z reaches the bound and never
+    exceeds it, and the altitude changes no faster than the bound plus the noise allows."""
+    ws = site(vehicle={"v_max": 1.0})
+    path = path3([[0.5, 0, 0.5], [3.0, 0, 4.0], [6.0, 0, 4.0]])
+    solids = (Drum("pole", (8.0, 2.5), 0.1, 3.0),)
+    law = ControlLaw3(solids, ws.vehicle, ws.controller, v_z_max=0.3, rho=0.02, rho_hard=0.02)
+    r = fly3d(ws, path, runs=2, seed=1, law=law, start=np.array([0.5, 0, 0, 0.5]),
+              t_max=40.0)
+    vz = r.v_z[r.alive]
+    assert np.abs(vz).max() <= 0.3 + 1e-12 and np.isclose(np.abs(vz).max(), 0.3)
+    assert np.isfinite(r.time_to_goal).all()
+    z = r.states[:, :, 3]
+    dz = np.diff(z, axis=0)[r.alive[:-1]]
+    assert np.abs(dz).max() <= 0.3 * 0.02 + 6 * 0.02 * math.sqrt(0.02)
+
+
+# ---------------------------------------------------------------- 2-D sites as today
+
+#: ``simulate("workspaces/paper_fig1.yaml", runs=2, seed=3)``: the states of each run at
+#: steps 0, n/3, 2n/3 and n-1, as main (68fbc1f, before the 3-D flight) flew them.
+MAIN_RUN = [
+    [[0.5, 4.0, 0.0], [2.583149600475, 3.741912506539, 0.377477260594],
+     [5.669476362187, 6.128619304338, 0.6548255155],
+     [7.94531776909, 7.939903783475, 0.666275553545]],
+    [[0.5, 4.0, 0.0], [2.590910687073, 3.742015763402, 0.354659762492],
+     [5.6961098635, 6.153924576279, 0.648075337891],
+     [7.90341896414, 7.958085971538, 0.771331466773]],
+]
+
+
+def test_2d_site_flies_exactly_as_before():
+    from ltlplan.sim.simulate import simulate
+
+    r = simulate("workspaces/paper_fig1.yaml", runs=2, seed=3)
+    ro = r.rollouts
+    for k in range(2):
+        n = int(ro.steps[k])
+        got = ro.states[[0, n // 3, 2 * n // 3, n - 1], k]
+        assert np.allclose(got, MAIN_RUN[k], rtol=0, atol=1e-9)
