@@ -40,7 +40,8 @@ from ltlplan.paths.lasso import LassoPath, Planned, dedupe
 from ltlplan.paths.verify import Verification, letter_runs, margin_entries, verify_lasso
 from ltlplan.workspace import Workspace
 
-__all__ = ["TrackedPath", "cut_corners", "margin_depths", "path_goals", "tracked_path"]
+__all__ = ["TrackedPath", "cut_corners", "margin_depths", "path_goals", "path_goals_3d",
+           "tracked_path", "tracked_path_3d"]
 
 Point2 = tuple[float, float]
 
@@ -108,17 +109,28 @@ def path_goals(ws: Workspace, points, depth: float = 0.0, step: float = 0.05
     >>> path_goals(ws, [(0, 1), (5, 1)]), path_goals(ws, [(0, 1), (5, 1)], depth=0.2)
     ((frozenset({'a'}), frozenset({'b'})), (frozenset({'a'}),))
     """
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    legs = np.hypot(*np.diff(pts, axis=0).T)
-    dense = [pts[:1]]
-    for a, b, n in zip(pts[:-1], pts[1:], np.ceil(legs / step).astype(int), strict=True):
-        dense.append(a + np.linspace(0.0, 1.0, max(n, 1) + 1)[1:, None] * (b - a))
-    x, y = np.vstack(dense).T
+    x, y = _dense(np.asarray(points, dtype=float).reshape(-1, 2), step).T
     names = [r.name for r in ws.regions]
     inside = np.column_stack([
         shapely.contains_xy(shapely.buffer(r.shape.geometry, -depth), x, y) if depth > 0
         else shapely.intersects_xy(r.shape.geometry, x, y) for r in ws.regions]
     ) if names else np.zeros((len(x), 0), dtype=bool)
+    return _gains(names, inside)
+
+
+def _dense(pts: np.ndarray, step: float) -> np.ndarray:
+    """The polyline ``pts`` (N, d) sampled every ``step`` metres or closer, vertices kept."""
+    d = np.diff(pts, axis=0)
+    # hypot in the plane: the same leg lengths (and sample counts) as ever on 2-D sites
+    legs = np.hypot(*d.T) if pts.shape[1] == 2 else np.linalg.norm(d, axis=1)
+    dense = [pts[:1]]
+    for a, b, n in zip(pts[:-1], pts[1:], np.ceil(legs / step).astype(int), strict=True):
+        dense.append(a + np.linspace(0.0, 1.0, max(n, 1) + 1)[1:, None] * (b - a))
+    return np.vstack(dense)
+
+
+def _gains(names: list[str], inside: np.ndarray) -> tuple[frozenset[str], ...]:
+    """The regions gained along samples (``inside`` (n, regions)), in order."""
     goals, previous = [], frozenset()
     for k in np.flatnonzero(np.r_[True, np.any(np.diff(inside, axis=0), axis=1)]):
         here = frozenset(n for n, hit in zip(names, inside[k], strict=True) if hit)
@@ -637,3 +649,36 @@ def margin_depths(ws: Workspace, points) -> dict[str, float]:
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     return {e.obstacle: float(e.depth) for e in margin_entries(ws, pts)}
+
+
+def path_goals_3d(ws: Workspace, points, depth: float = 0.0, step: float = 0.05
+                  ) -> tuple[frozenset[str], ...]:
+    """Return the regions the 3-D polyline ``points`` (N, 3) enters at least ``depth`` deep
+    (:func:`ltlplan.geometry.solids.region_depth`, a region's z band included), in the order
+    it gains them (read every ``step`` metres): :func:`path_goals` in 3-D."""
+    from ltlplan.geometry.solids import region_depth
+
+    at = _dense(np.asarray(points, dtype=float).reshape(-1, 3), step)
+    names = [r.name for r in ws.regions]
+    inside = np.column_stack([np.asarray(region_depth(r, at)) >= max(depth, 0.0)
+                              for r in ws.regions]) if names else np.zeros((len(at), 0), bool)
+    return _gains(names, inside)
+
+
+def tracked_path_3d(ws: Workspace, result: Planned | None, laps: int = 1) -> TrackedPath:
+    """Return the 3-D path the closed loop tracks on a 3-D site: the plan's waypoints with
+    their z (:class:`~ltlplan.paths.lasso.LassoPath` points (x, y, z)) from the 3-D start
+    (``ws.start3``), the cycle flown ``laps`` times; ``points`` (N, 3), ``s`` the 3-D arc
+    lengths. Not smoothed: the corridor middles and rounded corners of :func:`tracked_path`
+    are plan-view constructions (a 3-D plan's corridor legs are the planner's own)."""
+    start = tuple(float(v) for v in ws.start3)
+    if result is None or not getattr(result, "waypoints", None):
+        pts, lap, prefix, cycle = np.array([start]), None, (), (start,)
+    else:
+        lasso = replace(result.path, start=start, laps=laps).deduped()
+        pts, lap = lasso.polyline()
+        prefix, cycle = lasso.prefix, lasso.cycle
+    pts = np.asarray(pts, dtype=float).reshape(-1, 3)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    return TrackedPath(pts, s, (), None if lap is None else float(s[lap]), laps, prefix, cycle,
+                       goals=path_goals_3d(ws, pts, robustness.inflation(ws)))
