@@ -17,6 +17,7 @@ from ltlplan.exceptions import InputError
 from ltlplan.export.files import Staging, check_output, check_output_folder
 from ltlplan.export.mission import MissionSpec, trajectory_geojson_text
 from ltlplan.sim.dynamics import wrap_angle
+from ltlplan.sim.fly3d import flown_3d
 from ltlplan.sim.inflight import labels_in_time
 from ltlplan.sim.verdict import SimResult, clearances
 
@@ -24,6 +25,9 @@ TRAJECTORY_COLUMNS = ["t", "x", "y", "theta", "v", "omega", "lambda", "mode", "h
                       "h_physical_min", "target", "s", "cross_track", "labels", "sensed",
                       "replans"]
 PATH_COLUMNS = ["x", "y", "s", "labels", "path", "t_adopted"]
+#: On a site with heights: the altitude after y, the climb rate after omega.
+TRAJECTORY_COLUMNS_3D = [*TRAJECTORY_COLUMNS[:3], "z", *TRAJECTORY_COLUMNS[3:6], "v_z",
+                         *TRAJECTORY_COLUMNS[6:]]
 
 
 def trajectory_csv(result: SimResult, k: int = 0) -> str:
@@ -36,11 +40,14 @@ def trajectory_csv(result: SimResult, k: int = 0) -> str:
     rolls = result.rollouts
     n = int(rolls.steps[k])
     xy = rolls.states[:n, k, :2]
-    h_safe, h_hard = clearances(ws, xy, rolls.t[:n])
-    letters = labels_in_time(ws.obstacles, ws.regions, xy, rolls.t[:n])  # targets move
+    if rolls.z is None:
+        h_safe, h_hard = clearances(ws, xy, rolls.t[:n])
+        letters = labels_in_time(ws.obstacles, ws.regions, xy, rolls.t[:n])  # targets move
+    else:
+        h_safe, h_hard, letters = flown_3d(ws, rolls.points3(k))
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
-    out.writerow(TRAJECTORY_COLUMNS)
+    out.writerow(TRAJECTORY_COLUMNS if rolls.z is None else TRAJECTORY_COLUMNS_3D)
     theta = wrap_angle(rolls.states[:n, k, 2])
     names = [ob.name for ob in ws.obstacles]
     unknown = [names.index(u) for u in result.log.unknown]
@@ -49,14 +56,18 @@ def trajectory_csv(result: SimResult, k: int = 0) -> str:
     replans = np.searchsorted(replan_t, rolls.t[:n] + 1e-9 * ws.controller.dt)
     for i in range(n):
         sensed = ";".join(names[j] for j in unknown if 0 <= sensed_step[k, j] <= i)
-        out.writerow([
+        row = [
             f"{rolls.t[i]:.6f}", repr(float(xy[i, 0])), repr(float(xy[i, 1])),
             repr(float(theta[i])), repr(float(rolls.v[i, k])), repr(float(rolls.omega[i, k])),
             repr(float(rolls.lam[i, k])), MODE_NAMES[rolls.mode[i, k]],
             repr(float(h_safe[i])), repr(float(h_hard[i])), int(rolls.target[i, k]),
             repr(float(rolls.s[i, k])), repr(float(rolls.cross_track[i, k])),
             ";".join(letters[i]), sensed, int(replans[i]),
-        ])
+        ]
+        if rolls.z is not None:  # a 3-D site: z after y, v_z after omega
+            row[6:6] = [repr(float(rolls.v_z[i, k]))]
+            row[3:3] = [repr(float(rolls.z[i, k]))]
+        out.writerow(row)
     return buf.getvalue()
 
 
@@ -102,10 +113,12 @@ def path_csv(result: SimResult, k: int = 0) -> str:
     and the time it was adopted."""
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
-    out.writerow(PATH_COLUMNS)
+    three = result.rollouts.z is not None  # a 3-D path: z after y
+    out.writerow([*PATH_COLUMNS[:2], "z", *PATH_COLUMNS[2:]] if three else PATH_COLUMNS)
     for index, t, pts, s, labels in tracked_pieces(result, k):
-        for (x, y), sv, lb in zip(pts.tolist(), s.tolist(), labels):
-            out.writerow([repr(x), repr(y), repr(sv), ";".join(lb), index, f"{t:.6f}"])
+        for p, sv, lb in zip(pts.tolist(), s.tolist(), labels):
+            out.writerow([*(repr(c) for c in p[:3 if three else 2]), repr(sv), ";".join(lb),
+                          index, f"{t:.6f}"])
     return buf.getvalue()
 
 

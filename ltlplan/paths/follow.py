@@ -40,8 +40,16 @@ from ltlplan.paths.lasso import LassoPath, Planned, dedupe
 from ltlplan.paths.verify import Verification, letter_runs, margin_entries, verify_lasso
 from ltlplan.workspace import Workspace
 
-__all__ = ["TrackedPath", "cut_corners", "margin_depths", "path_goals", "path_goals_3d",
-           "tracked_path", "tracked_path_3d"]
+__all__ = [
+    "TrackedPath",
+    "cut_corners",
+    "labels_3d",
+    "margin_depths",
+    "path_goals",
+    "path_goals_3d",
+    "tracked_path",
+    "tracked_path_3d",
+]
 
 Point2 = tuple[float, float]
 
@@ -665,6 +673,34 @@ def path_goals_3d(ws: Workspace, points, depth: float = 0.0, step: float = 0.05
     return _gains(names, inside)
 
 
+def labels_3d(ws: Workspace, points, solids=None, relaxed: bool = False
+              ) -> list[tuple[str, ...]]:
+    """Return, for each 3-D point of ``points`` (n, 3), the sorted tuple of APs that hold
+    there: a region where its 3-D depth (:func:`ltlplan.geometry.solids.region_depth`, its
+    z band included) is >= 0; an obstacle (and ``obs``) where the 3-D distance to its solid
+    is below its safety radius (its physical radius when ``relaxed``). ``solids`` default to
+    :func:`ltlplan.geometry.solids.solids_of`."""
+    from ltlplan.geometry.solids import region_depth, solids_of
+
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    on: dict[str, np.ndarray] = {}
+    for region in ws.regions:
+        on[region.name] = np.asarray(region_depth(region, pts)) >= 0.0
+    hit = np.zeros(len(pts), dtype=bool)
+    for solid in (solids_of(ws) if solids is None else solids):
+        if solid.kind == "region":
+            continue
+        radius = solid.physical_radius if relaxed else max(solid.safety_radius,
+                                                           solid.physical_radius)
+        inside = np.asarray(solid.distance(pts)) < radius
+        on[solid.name] = on.get(solid.name, np.zeros(len(pts), bool)) | inside
+        hit |= inside
+    if hit.any():
+        on["obs"] = hit
+    names = sorted(on)
+    return [tuple(n for n in names if on[n][i]) for i in range(len(pts))]
+
+
 def tracked_path_3d(ws: Workspace, result: Planned | None, laps: int = 1) -> TrackedPath:
     """Return the 3-D path the closed loop tracks on a 3-D site: the plan's waypoints with
     their z (:class:`~ltlplan.paths.lasso.LassoPath` points (x, y, z)) from the 3-D start
@@ -680,5 +716,6 @@ def tracked_path_3d(ws: Workspace, result: Planned | None, laps: int = 1) -> Tra
         prefix, cycle = lasso.prefix, lasso.cycle
     pts = np.asarray(pts, dtype=float).reshape(-1, 3)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    return TrackedPath(pts, s, (), None if lap is None else float(s[lap]), laps, prefix, cycle,
-                       goals=path_goals_3d(ws, pts, robustness.inflation(ws)))
+    labels = tuple(labels_3d(ws, pts, relaxed=bool(getattr(result, "relaxed", False))))
+    return TrackedPath(pts, s, labels, None if lap is None else float(s[lap]), laps, prefix,
+                       cycle, goals=path_goals_3d(ws, pts, robustness.inflation(ws)))

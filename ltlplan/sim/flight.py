@@ -16,7 +16,7 @@ from ltlplan.control.controller import ControlLaw, answer_qp_requests, barriers,
 from ltlplan.control.modes import HOLD, NOMINAL, RELAXED
 from ltlplan.control.records import PENDING, PathArrays
 from ltlplan.exceptions import InputError
-from ltlplan.paths.follow import TrackedPath, tracked_path
+from ltlplan.paths.follow import TrackedPath, tracked_path, tracked_path_3d
 from ltlplan.planning import FEASIBLE, INFEASIBLE, PARTIAL, POSSIBLY_FEASIBLE, PlanResult
 from ltlplan.planning.replan import Replan
 from ltlplan.planning.resources import available_bytes
@@ -56,6 +56,11 @@ def flight_plan(ws: Workspace, result: PlanResult | Replan, laps: int = 1) -> Fl
     prefix, then the suffix ``laps`` times when it is a recurrent loop, closed back to its
     first point; see :func:`ltlplan.paths.follow.tracked_path`) and the goals along it: the
     regions its exact word gains, in order (over the prefix and ``laps`` laps)."""
+    if is_3d(ws):
+        path = tracked_path_3d(ws, None if result.classification == INFEASIBLE else result,
+                               laps)
+        lap = None if path.lap_start is None else int(np.searchsorted(path.s, path.lap_start))
+        return FlightPlan(path.points, path.goals, lap, path=path)
     if result.classification == INFEASIBLE or not result.waypoints:
         path = tracked_path(ws, None, laps)
         return FlightPlan(path.points, (), None, path=path)
@@ -92,6 +97,13 @@ class Rollouts:
     cross_track: np.ndarray | None = None  # (S, B): signed distance to the path (left > 0)
     stuck_step: np.ndarray | None = None  # (B,) step at which the run stuck, -1 if not
     sensed_step: np.ndarray | None = None  # (B, K) step an obstacle was sensed, -1: never
+    z: np.ndarray | None = None  # (S, B): the altitude, on a 3-D site (None: a 2-D one)
+    v_z: np.ndarray | None = None  # (S, B): the climb rate flown, on a 3-D site
+
+    def points3(self, k: int) -> np.ndarray:
+        """The body positions (n, 3) = (x, y, z) of rollout ``k`` over its steps (3-D)."""
+        n = int(self.steps[k])
+        return np.c_[self.states[:n, k, :2], self.z[:n, k]]
 
 
 def flight_path(ws: Workspace, law: ControlLaw, fp: FlightPlan) -> PathArrays:
@@ -203,6 +215,11 @@ def fly(ws: Workspace, law: ControlLaw, fp: FlightPlan, runs: int = 1, seed: int
         with RolloutPool() as own:
             return fly(ws, law, fp, runs, seed, noise_scale, progress, own, known, on_event,
                        moving, resume_at, extra_time)
+    if is_3d(ws):
+        from ltlplan.sim.fly3d import fly_plan_3d
+
+        return fly_plan_3d(ws, law, fp.path.points, fp.path.lap_start, runs, seed, noise_scale,
+                           extra_time)
     path = flight_path(ws, law, fp)
     t_max = robustness.horizon(ws, path.length) + extra_time
     sigma = np.asarray(ws.noise.sigma, dtype=float) * noise_scale
@@ -253,8 +270,15 @@ def _rollouts(loop: Loop, dt: float, modes: np.ndarray) -> Rollouts:
     )
 
 
+def is_3d(ws: Workspace) -> bool:
+    """True on a site with heights (it flies the 3-D loop, :mod:`ltlplan.sim.fly3d`)."""
+    return bool(getattr(ws, "is_3d", False))
+
+
 def check_start(ws: Workspace, mode: str) -> None:
     """Raise InputError when the look-ahead point starts inside a barrier in force."""
+    if is_3d(ws):
+        return _check_start_3d(ws, mode)
     x, y, theta = ws.start
     l = ws.vehicle.lookahead
     q = np.array([[x + l * math.cos(theta), y + l * math.sin(theta)]])
@@ -267,6 +291,32 @@ def check_start(ws: Workspace, mode: str) -> None:
                 f"{-h[0, k]:.3g} m inside the barrier of '{ob.name}' (safety radius plus "
                 f"lookahead {l:g}); move the start or turn it away"
             )
+
+
+def _check_start_3d(ws: Workspace, mode: str) -> None:
+    """:func:`check_start` on a 3-D site, with the solids' 3-D barriers at the 3-D
+    look-ahead point; InputError too for what only 2-D flights know (obstacles unknown to
+    the plan, moving targets)."""
+    from ltlplan.control.law3d import barriers3
+    from ltlplan.geometry.solids import solids_of
+
+    if ws.unknown or any(getattr(r, "moving", False) for r in ws.regions):
+        key = "obstacles (known: false)" if ws.unknown else "regions (moving)"
+        raise InputError(f"{ws.path}: {key}: a site with heights flies without sensing or "
+                         "moving targets (these are 2-D only)")
+    x, y, theta = ws.start
+    z = float(ws.start3[2])
+    l = ws.vehicle.lookahead
+    solids = [s for s in solids_of(ws) if s.kind != "region"]
+    q = np.array([[x + l * math.cos(theta), y + l * math.sin(theta), z]])
+    bars = barriers3(solids, q, l)
+    h = bars.h_hard if mode == RELAXED else bars.h_safe
+    for k, solid in enumerate(solids):
+        if h[0, k] < 0:
+            raise InputError(
+                f"{ws.path}: start: at heading {theta:g} rad and z {z:g} m the look-ahead "
+                f"point is {-h[0, k]:.3g} m inside the barrier of '{solid.name}' (its radius "
+                f"plus lookahead {l:g}); move the start or turn it away")
 
 
 #: Bytes recorded per rollout and step (state, inputs, blend, mode, flags, segment, arc
@@ -359,6 +409,8 @@ def pinch(law: ControlLaw, points, known: int | None = None, step: float = 0.05
     """
     from ltlplan.sim.course import samples
 
+    if np.asarray(points).ndim == 2 and np.asarray(points).shape[1] == 3:
+        return None  # a 3-D path: its barriers are the solids' (see pinch_3d)
     pts, _ = samples(points, step)
     relaxed = law.mode == RELAXED
     look, alpha = law.vehicle.lookahead, law.params.alpha
@@ -448,7 +500,8 @@ class FlightSetup:
         return ControlLaw(self.truth.obstacles, self.ws.vehicle, self.ws.controller, mode=mode,
                           backend=self.qp, rho=held.rho, rho_hard=held.rho_hard,
                           radii=relaxed_radii(self.truth_given, flight.path, self.noise_scale)
-                          if mode == RELAXED and flight is not None else None)
+                          if mode == RELAXED and flight is not None and not is_3d(self.ws)
+                          else None)
 
     def flight(self, ws: Workspace, result: PlanResult | Replan) -> FlightPlan:
         """Return the flight plan of a (re)plan on ``ws`` (:func:`flight_plan`)."""

@@ -9,7 +9,7 @@ they do not move and are all on the map (moving and unknown obstacles are 2-D on
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from ltlplan.control.law3d import (
     Path3,
     follow3,
     locate3,
+    path3,
     path_point3,
     velocity_of_q,
 )
@@ -29,7 +30,7 @@ from ltlplan.sim.dynamics import NoiseStream, unicycle3_step
 from ltlplan.sim.records import END_TOL, STOP_TOL, STUCK_PROGRESS, step_count
 from ltlplan.workspace import AUTO, Workspace
 
-__all__ = ["Rollouts3", "fly3d", "law3d", "start3", "vertical_limits"]
+__all__ = ["Rollouts3", "fly3d", "fly_plan_3d", "law3d", "start3", "vertical_limits"]
 
 
 @dataclass(frozen=True)
@@ -238,9 +239,93 @@ class _Recording:
         for k, n in enumerate(self.steps):
             # rows past a rollout's end repeat its final state and arc length
             x[n:, k], s[n:, k] = state[k], track.sp[k]
-        ttg = np.where(track.reached >= 0, (track.reached + 1) * dt, np.nan)
+        ttg = np.where(track.reached >= 0, track.reached * dt, np.nan)
         mode = self.mode[:used]
         return Rollouts3(np.arange(used) * dt, x, self.u[:used, :, 0], self.u[:used, :, 1],
                          self.u[:used, :, 2], self.lam[:used], mode, self.alive[:used], s,
                          self.cross[:used], self.steps.copy(), ttg, track.lap.copy(),
                          stuck_at, self.relaxed.copy(), self.fallback.copy())
+
+
+def fly_plan_3d(ws: Workspace, law2d, points: np.ndarray, lap: float | None, runs: int,
+                seed: int, noise_scale: float = 1.0, extra_time: float = 0.0):
+    """Fly the 3-D tracked path ``points`` (N, 3) (its last lap opening at arc length
+    ``lap``) under the 3-D law with ``law2d``'s mode, margins and QP backend; return the
+    rollouts as :class:`ltlplan.sim.flight.Rollouts` (the plan-view state (x, y, theta) in
+    ``states``, the altitude in ``z``, the climb rate in ``v_z``)."""
+    from ltlplan.sim.flight import Rollouts
+
+    path = path3(points, -1.0 if lap is None else lap)
+    law = law3d(ws, _solids(ws), law2d.mode, noise_scale, path.length,
+                "fast" if law2d.backend not in ("fast",) else law2d.backend)
+    law = replace(law, rho=law2d.rho_safe, rho_hard=law2d.rho_keep)
+    t_max = robustness.horizon(ws, path.length) + extra_time
+    r = fly3d(ws, path, runs, seed, noise_scale, law=law, t_max=t_max)
+    seg = np.clip(np.searchsorted(path.s, r.s, side="right") - 1, 0, len(path.s) - 2)
+    runs_k = len(r.steps)
+    return Rollouts(
+        t=r.t, states=np.ascontiguousarray(r.states[:, :, :3]), v=r.v, omega=r.omega,
+        lam=r.lam, mode=r.mode.astype(np.int64), alive=r.alive, target=seg, steps=r.steps,
+        time_to_goal=r.time_to_goal, lap_step=r.lap_step, stalls=np.zeros(runs_k, np.int64),
+        relaxed_steps=r.relaxed_steps, fallback_steps=r.fallback_steps, s=r.s,
+        cross_track=r.cross_track, stuck_step=r.stuck_step,
+        sensed_step=np.full((runs_k, len(law2d.obstacles)), -1, dtype=np.int64),
+        z=np.ascontiguousarray(r.states[:, :, 3]), v_z=r.v_z)
+
+
+def clearances_3d(solids, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return, per 3-D point, min over solids of the 3-D distance minus the safety radius,
+    and minus the physical one (the radius never given up)."""
+    body = [s for s in solids if s.kind != "region"]
+    if not body:
+        inf = np.full(len(points), np.inf)
+        return inf, inf
+    d = np.stack([np.asarray(s.distance(points)) for s in body], 1)
+    hard = np.array([s.physical_radius for s in body])
+    safe = np.maximum(np.array([s.safety_radius for s in body]), hard)
+    return (d - safe).min(axis=1), (d - hard).min(axis=1)
+
+
+def judge_3d(ws: Workspace, formula, fp, rolls, k: int, relaxed: bool, infeasible: bool):
+    """:func:`ltlplan.sim.verdict.judge` of a 3-D rollout: clearances, labels and the
+    outcome from the body's 3-D positions and the site's solids (the word from
+    :func:`ltlplan.sim.trace.letters_3d`, i.e. region depths with their z bands)."""
+    from ltlplan.sim.outcomes import run_outcome
+    from ltlplan.sim.trace import goals_in_order, letters_3d, satisfies
+    from ltlplan.sim.verdict import RunMetrics
+
+    n = int(rolls.steps[k])
+    pts = rolls.points3(k)
+    solids = _solids(ws)
+    h_safe, h_hard = clearances_3d(solids, pts)
+    letters = letters_3d(ws, pts, solids, relaxed=relaxed)
+    cycle = int(rolls.lap_step[k]) if rolls.lap_step[k] >= 0 else None
+    sat = (not infeasible) and satisfies(formula, letters, cycle, ws.aps)
+    sat_safe = (satisfies(formula, letters_3d(ws, pts, solids), cycle, ws.aps)
+                if relaxed else None)
+    ttg = rolls.time_to_goal[k]
+    stuck = int(rolls.stuck_step[k]) if rolls.stuck_step[k] >= 0 else None
+    outcome = run_outcome(ws, formula, fp.goals, rolls.t[:n], pts[:, :2], rolls.s[:n, k],
+                          rolls.mode[:n, k], t_done=float(ttg) if np.isfinite(ttg) else None,
+                          relaxed=relaxed, cycle_start=cycle, letters=letters, stuck_at=stuck,
+                          points3=pts, solids=solids)
+    return RunMetrics(
+        reached=(not infeasible) and bool(np.isfinite(ttg)) and goals_in_order(fp.goals, letters),
+        spec_satisfied=bool(sat), spec_satisfied_safe=sat_safe,
+        min_clearance=float(h_safe.min()) if n else math.nan,
+        min_physical_clearance=float(h_hard.min()) if n else math.nan, steps=n,
+        duration=n * ws.controller.dt,
+        time_to_goal=None if not np.isfinite(ttg) else float(ttg), stalls=0,
+        relaxed_steps=int(rolls.relaxed_steps[k]), fallback_steps=int(rolls.fallback_steps[k]),
+        outcome=outcome.name, outcome_detail=outcome.detail)
+
+
+def flown_3d(ws: Workspace, points: np.ndarray, solids=None
+             ) -> tuple[np.ndarray, np.ndarray, list[tuple[str, ...]]]:
+    """Return the clearances (:func:`clearances_3d`) and the labels (with safety radii) of
+    the 3-D body positions ``points``: the trajectory CSV's columns on a 3-D site."""
+    from ltlplan.sim.trace import letters_3d
+
+    solids = _solids(ws) if solids is None else solids
+    h_safe, h_hard = clearances_3d(solids, points)
+    return h_safe, h_hard, letters_3d(ws, points, solids)

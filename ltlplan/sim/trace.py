@@ -48,31 +48,10 @@ def goals_in_order(goals: Sequence[frozenset[str]], letters: Sequence[tuple[str,
     return True
 
 
+
 def letters_3d(ws, points, solids=None, relaxed: bool = False) -> list[tuple[str, ...]]:
-    """Return, for each 3-D body position of ``points`` (n, 3), the sorted tuple of APs that
-    hold there: a region where its 3-D depth (:func:`ltlplan.geometry.solids.region_depth`,
-    its z band included) is >= 0; an obstacle (and ``obs``) where the 3-D distance to its
-    solid is below its safety radius (its physical radius when ``relaxed``). ``solids``
-    default to :func:`ltlplan.geometry.solids.solids_of`.
-    """
-    import numpy as np
+    """Return the APs at each 3-D body position (``points`` (n, 3)): region depths with
+    their z bands, the solids' 3-D distances (:func:`ltlplan.paths.follow.labels_3d`)."""
+    from ltlplan.paths.follow import labels_3d
 
-    from ltlplan.geometry.solids import region_depth, solids_of
-
-    pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    on: dict[str, np.ndarray] = {}
-    for region in ws.regions:
-        on[region.name] = np.asarray(region_depth(region, pts)) >= 0.0
-    hit = np.zeros(len(pts), dtype=bool)
-    for solid in (solids_of(ws) if solids is None else solids):
-        if solid.kind == "region":
-            continue
-        radius = solid.physical_radius if relaxed else max(solid.safety_radius,
-                                                           solid.physical_radius)
-        inside = np.asarray(solid.distance(pts)) < radius
-        on[solid.name] = on.get(solid.name, np.zeros(len(pts), bool)) | inside
-        hit |= inside
-    if hit.any():
-        on["obs"] = hit
-    names = sorted(on)
-    return [tuple(n for n in names if on[n][i]) for i in range(len(pts))]
+    return labels_3d(ws, points, solids, relaxed)

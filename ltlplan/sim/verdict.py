@@ -73,7 +73,12 @@ def _stuck_step(rolls: Rollouts, k: int) -> int | None:
 
 def judge(ws: Workspace, formula, fp: FlightPlan, rolls: Rollouts, k: int, relaxed: bool,
           infeasible: bool) -> RunMetrics:
-    """Return the verdicts of rollout ``k``: goals, formula, clearances."""
+    """Return the verdicts of rollout ``k``: goals, formula, clearances (in 3-D on a site
+    with heights: :func:`ltlplan.sim.fly3d.judge_3d`)."""
+    if rolls.z is not None:
+        from ltlplan.sim.fly3d import judge_3d
+
+        return judge_3d(ws, formula, fp, rolls, k, relaxed, infeasible)
     n = int(rolls.steps[k])
     xy = rolls.states[:n, k, :2]
     h_safe, h_hard = clearances(ws, xy, rolls.t[:n])
