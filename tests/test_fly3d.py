@@ -10,7 +10,6 @@ returned inputs.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import shapely
@@ -24,58 +23,34 @@ from ltlplan.control.law3d import (
     path3,
     velocity_of_q,
 )
+from ltlplan.geometry.solids import solids_of
 from ltlplan.sim.dynamics import NoiseStream, unicycle3_step, unicycle_step
 from ltlplan.sim.fly3d import fly3d
 from ltlplan.workspace import workspace_from_dict
 
 
-@dataclass(frozen=True)
-class Drum:
-    """A disc obstacle extruded from the ground to ``height``: the Solid interface the law
-    takes (distance to the core, its unit gradient, the radii)."""
-
-    name: str
-    center: tuple
-    radius: float
-    height: float
-    physical_radius: float = 0.2
-    safety_radius: float = 0.4
-    relaxable: bool = True
-    kind: str = "obstacle"
-
-    def distance_and_gradient(self, pts):
-        pts = np.asarray(pts, dtype=float).reshape(-1, 3)
-        dxy = pts[:, :2] - np.asarray(self.center)
-        r = np.hypot(dxy[:, 0], dxy[:, 1])
-        dh, dv = np.maximum(r - self.radius, 0.0), np.maximum(pts[:, 2] - self.height, 0.0)
-        d = np.hypot(dh, dv)
-        g = np.zeros_like(pts)
-        out = d > 0
-        u = dxy / np.maximum(r, 1e-12)[:, None]
-        g[out, :2] = u[out] * (dh[out] / d[out])[:, None]
-        g[out, 2] = dv[out] / d[out]
-        return d, g
-
-    def distance(self, pts):
-        return self.distance_and_gradient(pts)[0]
-
-
-def independent_distance(drum: Drum, pts: np.ndarray) -> np.ndarray:
-    """The 3-D distance of body positions to the drum, from shapely's plan-view distance to
-    its footprint and the height above its top."""
-    foot = shapely.Point(drum.center).buffer(drum.radius, quad_segs=256)
-    dh = shapely.distance(foot, shapely.points(pts[:, :2]))
-    return np.hypot(dh, np.maximum(pts[:, 2] - drum.height, 0.0))
+def independent_distance(ws, name: str, pts: np.ndarray) -> np.ndarray:
+    """The 3-D distance of body positions to an obstacle's core extruded over [0, height]:
+    shapely's plan-view distance to the core and the height above its top (the solids the
+    law used are not asked)."""
+    ob = next(o for o in ws.obstacles if o.name == name)
+    core = shapely.Point(ob.core[0]) if len(ob.core) == 1 else shapely.LineString(ob.core)
+    dh = shapely.distance(core, shapely.points(pts[:, :2]))
+    return np.hypot(dh, np.maximum(pts[:, 2] - ob.height, 0.0))
 
 
 def site(**extra):
+    """A 10 x 6 m site with a hedge 1 m high (core a point, radii 0.8 and 1.2) and a
+    conductor at 3 m sagging 0.5 m that may be crossed (clearance 0.5)."""
     data = {"bounds": {"x": [0, 10], "y": [-3, 3]}, "grid": {"resolution": 0.5},
-            "start": {"x": 0.5, "y": 0.0, "theta": 0.0}}
+            "start": {"x": 0.5, "y": 0.0, "theta": 0.0, "z": 3.0},
+            "obstacles": [{"name": "hedge", "center": [5.0, 0.0], "radius": 0.8,
+                           "safety_radius": 1.2, "height": 1.0}],
+            "lines": [{"name": "wire", "points": [[2.0, -2.0], [8.0, -2.0]],
+                       "clearance": 0.5, "heights": [3.0, 3.0], "sag": 0.5,
+                       "crossing": "allowed"}]}
     data.update(extra)
     return workspace_from_dict(data)
-
-
-HEDGE = Drum("hedge", (5.0, 0.0), 0.8, 1.0)
 
 
 # ---------------------------------------------------------------- dynamics
@@ -107,23 +82,26 @@ def test_vertical_channel_leaves_the_planar_step_bit_for_bit():
 
 
 def test_qp_answers_satisfy_their_3d_barrier_rows():
-    """Near a low drum, with nominal velocities driving into it: every answer of the hard
+    """Near a hedge and a conductor, nominal velocities driving at them: every answer of the hard
     QP (lambda = 1) keeps -g . mu <= alpha h - rho for each solid, mu recomputed from the
     returned (v, omega, v_z), and the input bounds."""
     ws = site()
-    solids = (HEDGE, Drum("tower", (5.0, 1.6), 0.3, 40.0, relaxable=False))
+    solids = solids_of(ws)
+    assert [o.kind for o in solids] == ["obstacle", "line"] and not solids[1].relaxable
     law = ControlLaw3(solids, ws.vehicle, ws.controller, v_z_max=0.5, rho=0.05, rho_hard=0.08)
     rng = np.random.default_rng(3)
     B = 400
-    states = np.c_[rng.uniform(3.0, 7.0, B), rng.uniform(-1.5, 2.5, B),
-                   rng.uniform(-np.pi, np.pi, B), rng.uniform(0.8, 2.5, B)]
+    states = np.c_[rng.uniform(3.0, 7.0, B), rng.uniform(-2.8, 1.5, B),
+                   rng.uniform(-np.pi, np.pi, B), rng.uniform(0.5, 4.0, B)]
     c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
     q = np.c_[states[:, 0] + law.look * c, states[:, 1] + law.look * s, states[:, 3]]
     bar = barriers3(solids, q, law.look)
     keep = bar.h_hard.min(axis=1) > 0.05
     states, q = states[keep], q[keep]
     bar = barriers3(solids, q, law.look)
-    nominal = np.c_[np.full(len(q), 0.0) + 5.0 - q[:, 0], -q[:, 1], 1.0 - q[:, 2]]
+    # toward the hedge's top, or the conductor's mid-span
+    aim = np.where((q[:, 1] > -1.0)[:, None], [5.0, 0.0, 1.0], [5.0, -2.0, 2.6])
+    nominal = aim - q
     inp = law.filtered(states, nominal, bar)
     mu = velocity_of_q(states[:, 2], np.c_[inp.v, inp.omega, inp.v_z], law.look)
     hard = (inp.lam == 1.0) & ~inp.fallback
@@ -159,29 +137,26 @@ def test_follower_projection_moves_forward_along_a_climb():
 
 
 def test_flight_over_a_low_obstacle_keeps_its_3d_clearance():
-    """A path over a 1 m drum at 2 m: the body flies over it (not round it), and its 3-D
+    """A path over the 1 m hedge at 3 m: the body flies over it (not round it), and its 3-D
     clearance recomputed from the trajectory keeps the safety radius in every run."""
     ws = site()
-    path = path3([[0.5, 0, 1.8], [9.5, 0, 1.8]])
-    r = fly3d(ws, path, runs=3, seed=5, solids=(HEDGE,), start=np.array([0.5, 0, 0, 1.8]),
-              t_max=25.0)
+    path = path3([[0.5, 0, 3.0], [9.5, 0, 3.0]])
+    r = fly3d(ws, path, runs=3, seed=5, t_max=25.0)
+    ob = ws.obstacles[0]
     for k in range(3):
         pts = r.points(k)
         assert np.isfinite(r.time_to_goal[k])
         over = np.abs(pts[:, 0] - 5.0) < 0.2
-        assert over.any() and np.all(np.abs(pts[over, 1]) < HEDGE.radius)
-        assert independent_distance(HEDGE, pts).min() >= HEDGE.safety_radius
+        assert over.any() and np.all(np.abs(pts[over, 1]) < ob.radius)
+        assert independent_distance(ws, "hedge", pts).min() >= ob.safety_radius
 
 
 def test_climb_rate_bound_holds_in_the_recorded_inputs():
     """A steep climb with v_z_max = 0.3: the recorded v_z reaches the bound and never
     exceeds it, and the altitude changes no faster than the bound plus the noise allows."""
-    ws = site(vehicle={"v_max": 1.0})
-    path = path3([[0.5, 0, 0.5], [3.0, 0, 4.0], [6.0, 0, 4.0]])
-    solids = (Drum("pole", (8.0, 2.5), 0.1, 3.0),)
-    law = ControlLaw3(solids, ws.vehicle, ws.controller, v_z_max=0.3, rho=0.02, rho_hard=0.02)
-    r = fly3d(ws, path, runs=2, seed=1, law=law, start=np.array([0.5, 0, 0, 0.5]),
-              t_max=40.0)
+    ws = site(vehicle={"v_max": 1.0, "v_z_max": 0.3})
+    path = path3([[0.5, 0, 2.5], [2.0, 0, 6.0], [4.0, 2.0, 6.0]])
+    r = fly3d(ws, path, runs=2, seed=1, start=np.array([0.5, 0, 0, 2.5]), t_max=40.0)
     vz = r.v_z[r.alive]
     assert np.abs(vz).max() <= 0.3 + 1e-12 and np.isclose(np.abs(vz).max(), 0.3)
     assert np.isfinite(r.time_to_goal).all()

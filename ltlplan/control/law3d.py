@@ -90,15 +90,22 @@ def solid_radii(solids: Sequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def barriers3(solids: Sequence, q: np.ndarray, lookahead: float,
-              radii: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Barriers3:
+              radii: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+              cutoff: float | None = None) -> Barriers3:
     """Return the barriers of ``solids`` at the points ``q`` (B, 3): each solid's own
-    :meth:`distance_and_gradient`, less its radius and the look-ahead distance."""
+    :meth:`distance_and_gradient`, less its radius and the look-ahead distance. With a
+    ``cutoff``, distances beyond a solid's safety radius plus ``cutoff`` may be any lower
+    bound at least that large (the solids' box distance: cheap for conductors)."""
     q = np.ascontiguousarray(q, dtype=float).reshape(-1, 3)
     safe, hard, soft = solid_radii(solids) if radii is None else radii
     K, B = len(solids), len(q)
     dist, grad = np.empty((B, K)), np.zeros((B, K, 3))
     for j, solid in enumerate(solids):
-        d, g = solid.distance_and_gradient(q)
+        if cutoff is None:
+            d, g = solid.distance_and_gradient(q)
+        else:
+            # beyond the cutoff a lower bound (>= cutoff) serves: no row can bind there
+            d, g = solid.distance_and_gradient(q, cutoff=cutoff + safe[j])
         dist[:, j], grad[:, j] = d, g
     return Barriers3(dist, grad, dist - (safe + lookahead), dist - (hard + lookahead), soft)
 
@@ -169,9 +176,15 @@ class ControlLaw3:
         veh = self.vehicle
         return max(veh.v_cruise / veh.omega_max + veh.lookahead, 2.0 * veh.lookahead)
 
+    @property
+    def reach(self) -> float:
+        """How far past its safety radius a solid acts on the law: a barrier value above
+        the activation distance binds no row, a distance past ``influence`` repels not."""
+        return self.look + max(self.activation, self.params.influence) + 1.0
+
     def barriers(self, q: np.ndarray) -> Barriers3:
         """The barriers of the law's solids at the look-ahead points ``q`` (B, 3)."""
-        return barriers3(self.solids, q, self.look, self.radii)
+        return barriers3(self.solids, q, self.look, self.radii, self.reach)
 
     def box(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The input box as rows in mu: A (B, 6, 3), b (6,)."""
