@@ -703,15 +703,18 @@ def labels_3d(ws: Workspace, points, solids=None, relaxed: bool = False
 
 def tracked_path_3d(ws: Workspace, result: Planned | None, laps: int = 1) -> TrackedPath:
     """Return the 3-D path the closed loop tracks on a 3-D site: the plan's waypoints with
-    their z (:class:`~ltlplan.paths.lasso.LassoPath` points (x, y, z)) from the 3-D start
-    (``ws.start3``), the cycle flown ``laps`` times; ``points`` (N, 3), ``s`` the 3-D arc
-    lengths. Not smoothed: the corridor middles and rounded corners of :func:`tracked_path`
+    their z (:class:`~ltlplan.paths.lasso.LassoPath` points (x, y, z); a waypoint without
+    z at the start's altitude) from the 3-D start (``ws.start3``), the cycle flown ``laps``
+    times; ``points`` (N, 3), ``s`` the 3-D arc lengths. Not smoothed: the corridor middles and rounded corners of :func:`tracked_path`
     are plan-view constructions (a 3-D plan's corridor legs are the planner's own)."""
     start = tuple(float(v) for v in ws.start3)
     if result is None or not getattr(result, "waypoints", None):
         pts, lap, prefix, cycle = np.array([start]), None, (), (start,)
     else:
-        lasso = replace(result.path, start=start, laps=laps).deduped()
+        # a waypoint without z (a plan made in the plane) is flown at the start's altitude
+        wps = [w if getattr(w, "z", None) is not None else replace(w, z=start[2])
+               for w in result.waypoints]
+        lasso = LassoPath.of(wps, start, laps, z=True).deduped()
         pts, lap = lasso.polyline()
         prefix, cycle = lasso.prefix, lasso.cycle
     pts = np.asarray(pts, dtype=float).reshape(-1, 3)
