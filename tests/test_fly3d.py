@@ -188,3 +188,56 @@ def test_2d_site_flies_exactly_as_before():
         n = int(ro.steps[k])
         got = ro.states[[0, n // 3, 2 * n // 3, n - 1], k]
         assert np.allclose(got, MAIN_RUN[k], rtol=0, atol=1e-9)
+
+
+# ---------------------------------------------------------------- outcomes and files in 3-D
+
+
+def goal_site():
+    return site(regions=[{"name": "goal", "rect": {"min": [8.5, -0.5], "max": [9.5, 0.5]},
+                          "z": [2.0, 4.0]}])
+
+
+def test_outcome_reads_the_word_and_the_clearance_in_3d():
+    """The same plan-view track judged at three altitudes: through the goal's z band it
+    succeeds; above the band it never enters the goal (in the plane it would); low through
+    the hedge it is unsafe, naming the hedge's physical radius."""
+    from ltlplan.sim.outcomes import run_outcome
+
+    ws = goal_site()
+    t = np.linspace(0.0, 12.0, 241)
+    xy = np.c_[np.linspace(0.5, 9.0, 241), np.zeros(241)]
+    goals = [frozenset({"goal"})]
+
+    def judged(z):
+        pts = np.c_[xy, np.full(241, z)]
+        return run_outcome(ws, "G !obs & F goal", goals, t, xy, t_done=12.0, points3=pts)
+
+    assert judged(3.0).name == "success"
+    assert judged(5.0).name != "success"
+    low = judged(1.5)
+    assert low.name == "unsafe" and low.detail["obstacle"] == "hedge"
+    assert low.detail["zone"] == "physical_radius" and len(low.detail["position"]) == 3
+
+
+def test_simulate_on_a_site_with_heights_writes_z():
+    """simulate on a 3-D site flies the 3-D loop: the trajectory CSV, re-read with the csv
+    module, has z and v_z; its h_min is the 3-D clearance recomputed from x, y, z; v_z keeps
+    the bound."""
+    import csv
+    import io
+
+    from ltlplan.export.simulation import trajectory_csv
+    from ltlplan.sim.simulate import simulate
+
+    ws = goal_site()
+    r = simulate(ws, "G !obs & F goal", runs=1, seed=2)
+    assert r.rollouts.z is not None and r.metrics[0].outcome == "success"
+    rows = list(csv.DictReader(io.StringIO(trajectory_csv(r, 0))))
+    pts = np.array([[float(w["x"]), float(w["y"]), float(w["z"])] for w in rows])
+    h = independent_distance(ws, "hedge", pts) - ws.obstacles[0].safety_radius
+    got = np.array([float(w["h_min"]) for w in rows])
+    line = solids_of(ws)[1]
+    h = np.minimum(h, line.distance(pts) - line.safety_radius)
+    assert np.allclose(got, h, atol=1e-6)
+    assert max(abs(float(w["v_z"])) for w in rows) <= ws.vehicle.v_z_max
