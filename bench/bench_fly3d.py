@@ -32,11 +32,11 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from ltlplan.geometry.solids import conductor_curves, region_depth, solids_of
 
 from ltlplan import robustness
 from ltlplan.control.controller import ControlLaw
 from ltlplan.control.law3d import path3
+from ltlplan.geometry.solids import conductor_curves, region_depth, solids_of
 from ltlplan.sim.flight import FlightPlan, fly
 from ltlplan.sim.fly3d import fly3d
 from ltlplan.workspace import workspace_from_dict
@@ -81,9 +81,10 @@ def conductor_z(ws, xy: np.ndarray) -> np.ndarray:
     return curve[np.argmin(d, axis=1), 2]
 
 
-def inside_3d(ws, rolls, name: str) -> np.ndarray:
+def depths_3d(ws, rolls, name: str) -> np.ndarray:
+    """Per run, the least 3-D depth of its body in the region ``name`` (< 0: it left)."""
     region = next(r for r in ws.regions if r.name == name)
-    return np.array([bool((region_depth(region, rolls.points(k)) >= 0).all())
+    return np.array([float(region_depth(region, rolls.points(k)).min())
                      for k in range(len(rolls.steps))])
 
 
@@ -96,22 +97,24 @@ def safe_3d(solids, rolls) -> np.ndarray:
     return np.array(out)
 
 
-def fly_3d(ws, xyz: np.ndarray, runs: int, seed: int):
-    heading = float(np.arctan2(*(xyz[1, 1::-1] - xyz[0, 1::-1])))
+def fly_3d(ws, xyz: np.ndarray, runs: int, seed: int, noise: float):
+    heading = float(np.arctan2(xyz[1, 1] - xyz[0, 1], xyz[1, 0] - xyz[0, 0]))
     start = np.array([xyz[0, 0], xyz[0, 1], heading, xyz[0, 2]])
-    return fly3d(ws, path3(xyz), runs=runs, seed=seed, start=start)
+    return fly3d(ws, path3(xyz), runs=runs, seed=seed, start=start, noise_scale=noise)
 
 
-def baseline_2d(flat: dict, xy: np.ndarray, runs: int, seed: int) -> np.ndarray:
+def baseline_2d(flat: dict, xy: np.ndarray, runs: int, seed: int, noise: float
+                ) -> np.ndarray:
     """Today's 2-D loop along ``xy``: per run, every sample inside the plane's corridor."""
     heading = float(np.arctan2(xy[1, 1] - xy[0, 1], xy[1, 0] - xy[0, 0]))
     data = copy.deepcopy(flat)
     data["start"] = {"x": float(xy[0, 0]), "y": float(xy[0, 1]), "theta": heading}
     ws = workspace_from_dict(data)
-    m = robustness.margins(ws)
-    ws = robustness.resolved(ws, 1.0, float(np.hypot(*np.diff(xy, axis=0).T).sum()))
+    m = robustness.margins(ws, noise)
+    ws = robustness.resolved(ws, noise, float(np.hypot(*np.diff(xy, axis=0).T).sum()))
     law = ControlLaw(ws.obstacles, ws.vehicle, ws.controller, rho=m.rho, rho_hard=m.rho_hard)
-    rolls = fly(ws, law, FlightPlan(xy[1:], (), None), runs=runs, seed=seed)
+    rolls = fly(ws, law, FlightPlan(xy[1:], (), None), runs=runs, seed=seed,
+                noise_scale=noise)
     region = next(r for r in ws.regions if r.name == "span")
     import shapely
 
@@ -127,6 +130,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--noise-scale", type=float, default=1.0,
+                    help="multiplies the site's noise (sigma, sigma_z), in all three flights")
     args = ap.parse_args()
     flat, tall = sites()
     ws = workspace_from_dict(tall)
@@ -134,27 +139,27 @@ def main() -> None:
     z = conductor_z(ws, xy) + 3.0
     xyz = np.c_[xy, z]
     solids = solids_of(ws)
+    noise = args.noise_scale
     t0 = time.perf_counter()
-    rolls = fly_3d(ws, xyz, args.runs, args.seed)
+    rolls = fly_3d(ws, xyz, args.runs, args.seed, noise)
     t3 = time.perf_counter() - t0
-    tube = inside_3d(ws, rolls, "span")
+    depth = depths_3d(ws, rolls, "span")
     safe = safe_3d(solids, rolls)
     reached = np.isfinite(rolls.time_to_goal)
     level = np.c_[xy, np.full(len(xy), float(np.mean([z.min(), z.max()])))]
-    flat_rolls = fly_3d(ws, level, args.runs, args.seed)
-    flat_tube = inside_3d(ws, flat_rolls, "span")
+    flat_depth = depths_3d(ws, fly_3d(ws, level, args.runs, args.seed, noise), "span")
     t0 = time.perf_counter()
-    base = baseline_2d(flat, xy, args.runs, args.seed)
+    base = baseline_2d(flat, xy, args.runs, args.seed, noise)
     t2 = time.perf_counter() - t0
     print(f"corridor 3 m above the conductor (sag {z.max() - z.min():.2f} m along it), "
-          f"{args.runs} noisy runs, seed {args.seed}")
-    print(f"  3-D flight, 3-D tube : {tube.mean():6.1%} inside   (bar >= 95 %)  "
-          f"safe {safe.mean():6.1%}  reached {reached.mean():6.1%}  "
-          f"vz max {np.abs(rolls.v_z).max():.3f} m/s  {t3:.1f} s")
+          f"{args.runs} noisy runs, seed {args.seed}, noise x{noise:g}")
+    print(f"  3-D flight, 3-D tube : {(depth >= 0).mean():6.1%} inside   (bar >= 95 %)  "
+          f"least depth {depth.min():+.3f} m  safe {safe.mean():6.1%}  reached "
+          f"{reached.mean():6.1%}  |v_z| max {np.abs(rolls.v_z).max():.3f} m/s  {t3:.1f} s")
     print(f"  2-D loop, 2-D tube   : {base.mean():6.1%} inside   (today's loop, same "
           f"corridor in the plane)  {t2:.1f} s")
-    print(f"  flat 3-D, 3-D tube   : {flat_tube.mean():6.1%} inside   (one altitude, "
-          f"{level[0, 2]:.2f} m)")
+    print(f"  flat 3-D, 3-D tube   : {(flat_depth >= 0).mean():6.1%} inside   (one altitude, "
+          f"{level[0, 2]:.2f} m; least depth {flat_depth.min():+.3f} m)")
 
 
 if __name__ == "__main__":
