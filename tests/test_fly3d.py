@@ -241,3 +241,24 @@ def test_simulate_on_a_site_with_heights_writes_z():
     h = np.minimum(h, line.distance(pts) - line.safety_radius)
     assert np.allclose(got, h, atol=1e-6)
     assert max(abs(float(w["v_z"])) for w in rows) <= ws.vehicle.v_z_max
+
+
+def test_flown_word_agrees_with_the_3d_verifier():
+    """The word of densely sampled 3-D legs (per-sample labels, repeats collapsed) is the
+    exact word alt-core's verifier reads from the legs' crossings (the hedge's zone, the
+    conductor's, the goal's z band)."""
+    from ltlplan.paths.verify3d import path_letters3d
+    from ltlplan.sim.trace import letters_3d
+    from ltlplan.spec.automaton import collapse
+
+    ws = goal_site()
+    rng = np.random.default_rng(11)
+    words = set()
+    for _ in range(12):
+        a = np.r_[rng.uniform(0.5, 3.0), rng.uniform(-2.8, 1.5), rng.uniform(0.5, 4.5)]
+        b = np.r_[rng.uniform(8.6, 9.4), rng.uniform(-2.8, 0.4), rng.uniform(0.5, 4.5)]
+        dense = np.linspace(a, b, 4001)
+        flown = [frozenset(x) for x in collapse(letters_3d(ws, dense))]
+        assert flown == [frozenset(x) for x in path_letters3d(ws, np.vstack([a, b]))]
+        words.add(tuple(flown))
+    assert len(words) >= 3  # the legs meet different zones

@@ -678,7 +678,8 @@ def labels_3d(ws: Workspace, points, solids=None, relaxed: bool = False
     """Return, for each 3-D point of ``points`` (n, 3), the sorted tuple of APs that hold
     there: a region where its 3-D depth (:func:`ltlplan.geometry.solids.region_depth`, its
     z band included) is >= 0; an obstacle (and ``obs``) where the 3-D distance to its solid
-    is below its safety radius (its physical radius when ``relaxed``). ``solids`` default to
+    is below its safety radius (a relaxable one's physical radius when ``relaxed``), as
+    :func:`ltlplan.paths.verify3d.path_letters3d` reads them. ``solids`` default to
     :func:`ltlplan.geometry.solids.solids_of`."""
     from ltlplan.geometry.solids import region_depth, solids_of
 
@@ -690,8 +691,9 @@ def labels_3d(ws: Workspace, points, solids=None, relaxed: bool = False
     for solid in (solids_of(ws) if solids is None else solids):
         if solid.kind == "region":
             continue
-        radius = solid.physical_radius if relaxed else max(solid.safety_radius,
-                                                           solid.physical_radius)
+        # as the 3-D verifier reads them (ltlplan.paths.verify3d)
+        radius = (solid.physical_radius if relaxed and solid.relaxable
+                  else solid.safety_radius)
         inside = np.asarray(solid.distance(pts)) < radius
         on[solid.name] = on.get(solid.name, np.zeros(len(pts), bool)) | inside
         hit |= inside
