@@ -262,3 +262,18 @@ def test_flown_word_agrees_with_the_3d_verifier():
         assert flown == [frozenset(x) for x in path_letters3d(ws, np.vstack([a, b]))]
         words.add(tuple(flown))
     assert len(words) >= 3  # the legs meet different zones
+
+
+def test_moving_obstacle_is_kept_clear_where_it_is():
+    """A cylinder (no height) crossing the path at 0.3 m/s: every run keeps its safety
+    radius from where the cylinder is at each step, recomputed with shapely from the core
+    moved by velocity * t."""
+    ws = site(obstacles=[{"name": "cart", "center": [5.0, -2.5], "radius": 0.3,
+                          "safety_radius": 0.5, "velocity": [0.0, 0.3]}], lines=[])
+    path = path3([[0.5, 0, 3.0], [9.5, 0, 3.0]])
+    r = fly3d(ws, path, runs=2, seed=4, t_max=40.0)
+    for k in range(2):
+        pts, t = r.points(k), r.t[:int(r.steps[k])]
+        core = shapely.points(np.c_[np.full(len(t), 5.0), -2.5 + 0.3 * t])
+        d = shapely.distance(core, shapely.points(pts[:, :2]))
+        assert np.isfinite(r.time_to_goal[k]) and d.min() >= 0.5  # its safety radius

@@ -31,6 +31,7 @@ from ltlplan.control.controller import QP_TOL
 from ltlplan.control.law import ALIGN_COS, MIN_CARROT
 from ltlplan.control.modes import M_FALLBACK, M_HOLD, NOMINAL, mode_code
 from ltlplan.control.qp import solve_qp_batch
+from ltlplan.paths.follow import solid_velocity
 from ltlplan.workspace import Controller, Vehicle
 
 __all__ = ["Barriers3", "ControlLaw3", "Inputs3", "Path3", "barriers3", "follow3", "locate3",
@@ -91,23 +92,33 @@ def solid_radii(solids: Sequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def barriers3(solids: Sequence, q: np.ndarray, lookahead: float,
               radii: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-              cutoff: float | None = None) -> Barriers3:
-    """Return the barriers of ``solids`` at the points ``q`` (B, 3): each solid's own
-    :meth:`distance_and_gradient`, less its radius and the look-ahead distance. With a
-    ``cutoff``, distances beyond a solid's safety radius plus ``cutoff`` may be any lower
-    bound at least that large (the solids' box distance: cheap for conductors)."""
+              cutoff: float | None = None, t: float = 0.0, alpha: float = 1.0) -> Barriers3:
+    """Return the barriers of ``solids`` at the points ``q`` (B, 3) at time ``t``: each
+    solid's own :meth:`distance_and_gradient`, less its radius and the look-ahead distance.
+    With a ``cutoff``, distances beyond a solid's safety radius plus ``cutoff`` may be any
+    lower bound at least that large (the solids' box distance: cheap for conductors).
+
+    A moving solid (:func:`solid_velocity` w) is where it is at ``t`` (q moved back by w t)
+    and its barrier is shifted by -(g . w) / alpha, as in 2-D: the rows alpha h - rho then
+    hold the time-varying barrier's dh/dt = -g . w."""
     q = np.ascontiguousarray(q, dtype=float).reshape(-1, 3)
     safe, hard, soft = solid_radii(solids) if radii is None else radii
     K, B = len(solids), len(q)
     dist, grad = np.empty((B, K)), np.zeros((B, K, 3))
+    shift = np.zeros((B, K))
     for j, solid in enumerate(solids):
+        w = solid_velocity(solid)
+        at = q - w * t if w.any() else q
         if cutoff is None:
-            d, g = solid.distance_and_gradient(q)
+            d, g = solid.distance_and_gradient(at)
         else:
             # beyond the cutoff a lower bound (>= cutoff) serves: no row can bind there
-            d, g = solid.distance_and_gradient(q, cutoff=cutoff + safe[j])
+            d, g = solid.distance_and_gradient(at, cutoff=cutoff + safe[j])
         dist[:, j], grad[:, j] = d, g
-    return Barriers3(dist, grad, dist - (safe + lookahead), dist - (hard + lookahead), soft)
+        if w.any():
+            shift[:, j] = (g @ w) / alpha
+    return Barriers3(dist, grad, dist - (safe + lookahead) - shift,
+                     dist - (hard + lookahead) - shift, soft)
 
 
 def velocity_of_q(theta: np.ndarray, u: np.ndarray, look: float) -> np.ndarray:
@@ -182,9 +193,11 @@ class ControlLaw3:
         the activation distance binds no row, a distance past ``influence`` repels not."""
         return self.look + max(self.activation, self.params.influence) + 1.0
 
-    def barriers(self, q: np.ndarray) -> Barriers3:
-        """The barriers of the law's solids at the look-ahead points ``q`` (B, 3)."""
-        return barriers3(self.solids, q, self.look, self.radii, self.reach)
+    def barriers(self, q: np.ndarray, t: float = 0.0) -> Barriers3:
+        """The barriers of the law's solids at the look-ahead points ``q`` (B, 3) at time
+        ``t`` (moving solids where they are then)."""
+        return barriers3(self.solids, q, self.look, self.radii, self.reach, t,
+                         self.params.alpha)
 
     def box(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The input box as rows in mu: A (B, 6, 3), b (6,)."""

@@ -44,7 +44,7 @@ def trajectory_csv(result: SimResult, k: int = 0) -> str:
         h_safe, h_hard = clearances(ws, xy, rolls.t[:n])
         letters = labels_in_time(ws.obstacles, ws.regions, xy, rolls.t[:n])  # targets move
     else:
-        h_safe, h_hard, letters = flown_3d(ws, rolls.points3(k))
+        h_safe, h_hard, letters = flown_3d(ws, rolls.points3(k), rolls.t[:n])
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
     out.writerow(TRAJECTORY_COLUMNS if rolls.z is None else TRAJECTORY_COLUMNS_3D)

@@ -673,13 +673,31 @@ def path_goals_3d(ws: Workspace, points, depth: float = 0.0, step: float = 0.05
     return _gains(names, inside)
 
 
-def labels_3d(ws: Workspace, points, solids=None, relaxed: bool = False
+def solid_velocity(solid) -> np.ndarray:
+    """The velocity (3,) of a solid: its obstacle's plan-view ``velocity`` (a moving prism,
+    a cylinder without a height), else 0."""
+    v = getattr(getattr(solid, "source", None), "velocity", None) or (0.0, 0.0)
+    return np.array([float(v[0]), float(v[1]), 0.0])
+
+
+def solid_distance_at(solid, points, t=0.0) -> np.ndarray:
+    """The 3-D distances of ``points`` (n, 3) to ``solid`` where it is at the times ``t``
+    (a number or (n,)): a moving solid's points moved back by its velocity times t."""
+    w = solid_velocity(solid)
+    if not w.any():
+        return np.asarray(solid.distance(points))
+    back = np.asarray(t, dtype=float).reshape(-1, 1) * w
+    return np.asarray(solid.distance(np.asarray(points, dtype=float) - back))
+
+
+def labels_3d(ws: Workspace, points, solids=None, relaxed: bool = False, t=None
               ) -> list[tuple[str, ...]]:
     """Return, for each 3-D point of ``points`` (n, 3), the sorted tuple of APs that hold
     there: a region where its 3-D depth (:func:`ltlplan.geometry.solids.region_depth`, its
     z band included) is >= 0; an obstacle (and ``obs``) where the 3-D distance to its solid
     is below its safety radius (a relaxable one's physical radius when ``relaxed``), as
-    :func:`ltlplan.paths.verify3d.path_letters3d` reads them. ``solids`` default to
+    :func:`ltlplan.paths.verify3d.path_letters3d` reads them; a moving obstacle where it is
+    at the points' times ``t`` (None: 0). ``solids`` default to
     :func:`ltlplan.geometry.solids.solids_of`."""
     from ltlplan.geometry.solids import region_depth, solids_of
 
@@ -694,7 +712,7 @@ def labels_3d(ws: Workspace, points, solids=None, relaxed: bool = False
         # as the 3-D verifier reads them (ltlplan.paths.verify3d)
         radius = (solid.physical_radius if relaxed and solid.relaxable
                   else solid.safety_radius)
-        inside = np.asarray(solid.distance(pts)) < radius
+        inside = solid_distance_at(solid, pts, 0.0 if t is None else t) < radius
         on[solid.name] = on.get(solid.name, np.zeros(len(pts), bool)) | inside
         hit |= inside
     if hit.any():

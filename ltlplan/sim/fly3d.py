@@ -26,6 +26,7 @@ from ltlplan.control.law3d import (
     velocity_of_q,
 )
 from ltlplan.control.modes import NOMINAL
+from ltlplan.paths.follow import solid_distance_at
 from ltlplan.sim.dynamics import NoiseStream, unicycle3_step
 from ltlplan.sim.records import END_TOL, STOP_TOL, STUCK_PROGRESS, step_count
 from ltlplan.workspace import AUTO, Workspace
@@ -183,7 +184,7 @@ def fly3d(ws: Workspace, path: Path3, runs: int = 1, seed: int = 0, noise_scale:
         X = state[ids]
         c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
         q = np.c_[X[:, 0] + look * c, X[:, 1] + look * s, X[:, 3]]
-        bar = law.barriers(q)
+        bar = law.barriers(q, step * dt)
         pos = X[:, [0, 1, 3]]
         if law.holds:
             cross = np.zeros(len(ids))
@@ -273,14 +274,16 @@ def fly_plan_3d(ws: Workspace, law2d, points: np.ndarray, lap: float | None, run
         z=np.ascontiguousarray(r.states[:, :, 3]), v_z=r.v_z)
 
 
-def clearances_3d(solids, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def clearances_3d(solids, points: np.ndarray, t: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Return, per 3-D point, min over solids of the 3-D distance minus the safety radius,
-    and minus the physical one (the radius never given up)."""
+    and minus the physical one (the radius never given up); moving solids where they are
+    at the points' times ``t`` (n,), when given."""
     body = [s for s in solids if s.kind != "region"]
     if not body:
         inf = np.full(len(points), np.inf)
         return inf, inf
-    d = np.stack([np.asarray(s.distance(points)) for s in body], 1)
+    d = np.stack([solid_distance_at(s, points, 0.0 if t is None else t) for s in body], 1)
     hard = np.array([s.physical_radius for s in body])
     safe = np.maximum(np.array([s.safety_radius for s in body]), hard)
     return (d - safe).min(axis=1), (d - hard).min(axis=1)
@@ -297,11 +300,11 @@ def judge_3d(ws: Workspace, formula, fp, rolls, k: int, relaxed: bool, infeasibl
     n = int(rolls.steps[k])
     pts = rolls.points3(k)
     solids = _solids(ws)
-    h_safe, h_hard = clearances_3d(solids, pts)
-    letters = letters_3d(ws, pts, solids, relaxed=relaxed)
+    h_safe, h_hard = clearances_3d(solids, pts, rolls.t[:n])
+    letters = letters_3d(ws, pts, solids, relaxed=relaxed, t=rolls.t[:n])
     cycle = int(rolls.lap_step[k]) if rolls.lap_step[k] >= 0 else None
     sat = (not infeasible) and satisfies(formula, letters, cycle, ws.aps)
-    sat_safe = (satisfies(formula, letters_3d(ws, pts, solids), cycle, ws.aps)
+    sat_safe = (satisfies(formula, letters_3d(ws, pts, solids, t=rolls.t[:n]), cycle, ws.aps)
                 if relaxed else None)
     ttg = rolls.time_to_goal[k]
     stuck = int(rolls.stuck_step[k]) if rolls.stuck_step[k] >= 0 else None
@@ -320,12 +323,13 @@ def judge_3d(ws: Workspace, formula, fp, rolls, k: int, relaxed: bool, infeasibl
         outcome=outcome.name, outcome_detail=outcome.detail)
 
 
-def flown_3d(ws: Workspace, points: np.ndarray, solids=None
+def flown_3d(ws: Workspace, points: np.ndarray, t: np.ndarray | None = None, solids=None
              ) -> tuple[np.ndarray, np.ndarray, list[tuple[str, ...]]]:
     """Return the clearances (:func:`clearances_3d`) and the labels (with safety radii) of
-    the 3-D body positions ``points``: the trajectory CSV's columns on a 3-D site."""
+    the 3-D body positions ``points`` at times ``t``: the trajectory CSV's columns on a 3-D
+    site."""
     from ltlplan.sim.trace import letters_3d
 
     solids = _solids(ws) if solids is None else solids
-    h_safe, h_hard = clearances_3d(solids, points)
-    return h_safe, h_hard, letters_3d(ws, points, solids)
+    h_safe, h_hard = clearances_3d(solids, points, t)
+    return h_safe, h_hard, letters_3d(ws, points, solids, t=t)

@@ -123,13 +123,15 @@ def _entered(found: list, name: str, d: np.ndarray, zones, t: np.ndarray, point)
 
 def unsafe_detail_3d(t: np.ndarray, points: np.ndarray, solids, relaxed: bool) -> dict | None:
     """Return what makes a 3-D trajectory ``points`` (n, 3) unsafe, as :func:`unsafe_detail`
-    does in the plane, from each solid's 3-D distance (``position`` is then (x, y, z)); None
-    when it is safe."""
+    does in the plane, from each solid's 3-D distance (moving ones where they are at ``t``;
+    ``position`` is then (x, y, z)); None when it is safe."""
+    from ltlplan.paths.follow import solid_distance_at
+
     found = []
     for solid in solids:
         if solid.kind == "region":
             continue
-        d = np.asarray(solid.distance(points))
+        d = solid_distance_at(solid, points, t)
         hard = "physical_radius" if solid.relaxable else "line_clearance"
         zones = [(solid.physical_radius, hard, 0)]
         if not relaxed and solid.relaxable:
@@ -370,7 +372,7 @@ def _three_d(ws, t, points, solids, relaxed, letters):
 
     solids = solids_of(ws) if solids is None else solids
     if letters is None:
-        letters = letters_3d(ws, points, solids, relaxed=relaxed)
+        letters = letters_3d(ws, points, solids, relaxed=relaxed, t=t)
     return unsafe_detail_3d(t, points, solids, relaxed), letters
 
 

@@ -49,9 +49,11 @@ def goals_in_order(goals: Sequence[frozenset[str]], letters: Sequence[tuple[str,
 
 
 
-def letters_3d(ws, points, solids=None, relaxed: bool = False) -> list[tuple[str, ...]]:
-    """Return the APs at each 3-D body position (``points`` (n, 3)): region depths with
-    their z bands, the solids' 3-D distances (:func:`ltlplan.paths.follow.labels_3d`)."""
+def letters_3d(ws, points, solids=None, relaxed: bool = False, t=None
+               ) -> list[tuple[str, ...]]:
+    """Return the APs at each 3-D body position (``points`` (n, 3)) at times ``t``: region
+    depths with their z bands, the solids' 3-D distances (moving ones where they are at
+    ``t``; :func:`ltlplan.paths.follow.labels_3d`)."""
     from ltlplan.paths.follow import labels_3d
 
-    return labels_3d(ws, points, solids, relaxed)
+    return labels_3d(ws, points, solids, relaxed, t)
