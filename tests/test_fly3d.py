@@ -277,3 +277,25 @@ def test_moving_obstacle_is_kept_clear_where_it_is():
         core = shapely.points(np.c_[np.full(len(t), 5.0), -2.5 + 0.3 * t])
         d = shapely.distance(core, shapely.points(pts[:, :2]))
         assert np.isfinite(r.time_to_goal[k]) and d.min() >= 0.5  # its safety radius
+
+
+def test_relaxed_flight_enters_the_margins_the_plan_enters_and_no_further():
+    """Two towers whose safety radii overlap across the only gap: possibly feasible; the
+    relaxed 3-D flight passes the gap (its barriers at the shifted radii), inside the safety
+    margins but clear of the physical radii, recomputed with shapely."""
+    from ltlplan.sim.simulate import simulate
+
+    towers = [{"name": n, "center": [5.0, y], "radius": 0.3, "safety_radius": 1.8,
+               "height": 40.0} for n, y in (("t1", 1.6), ("t2", -1.6))]
+    ws = site(bounds={"x": [0, 10], "y": [-2, 2]}, grid={"resolution": 0.25},
+              altitude={"min": 2.0, "max": 4.0, "resolution": 1.0}, obstacles=towers,
+              lines=[], regions=[{"name": "goal",
+                                  "rect": {"min": [8.5, -0.5], "max": [9.5, 0.5]}}])
+    r = simulate(ws, "G !obs & F goal", runs=2, seed=1)
+    assert r.classification == "possibly_feasible" and r.law.mode == "relaxed"
+    for k, m in enumerate(r.metrics):
+        assert m.outcome == "success"
+        pts = r.rollouts.points3(k)
+        d = np.min([shapely.distance(shapely.Point(t["center"]), shapely.points(pts[:, :2]))
+                    for t in towers], axis=0)
+        assert d.min() >= 0.3 and d.min() < 1.8

@@ -8,6 +8,7 @@ they do not move and are all on the map (moving and unknown obstacles are 2-D on
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, replace
 
@@ -25,7 +26,7 @@ from ltlplan.control.law3d import (
     path_point3,
     velocity_of_q,
 )
-from ltlplan.control.modes import NOMINAL
+from ltlplan.control.modes import NOMINAL, RELAXED
 from ltlplan.paths.follow import solid_distance_at
 from ltlplan.sim.dynamics import NoiseStream, unicycle3_step
 from ltlplan.sim.records import END_TOL, STOP_TOL, STUCK_PROGRESS, step_count
@@ -248,6 +249,26 @@ class _Recording:
                          stuck_at, self.relaxed.copy(), self.fallback.copy())
 
 
+def relaxed_radii_3d(ws: Workspace, solids, points: np.ndarray, noise_scale: float = 1.0
+                     ) -> tuple[float, ...]:
+    """Return the radius each safety barrier keeps on a relaxed 3-D flight along the
+    polyline ``points`` (N, 3), as :func:`ltlplan.sim.flight.relaxed_radii` does in the
+    plane: the safety radius, less what keeps the loop's tube (the inflation and
+    ``TUBE_SLACK``) clear of it where the path comes within that tube (the solids' certified
+    segment distances), never below the physical radius."""
+    from ltlplan.sim.flight import TUBE_SLACK
+
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    legs = list(itertools.pairwise(pts)) or [(pts[0], pts[0])]
+    tube = robustness.inflation(ws, noise_scale) + TUBE_SLACK
+    out = []
+    for solid in solids:
+        near = min(solid.segment_distance(a, b) for a, b in legs) - tube
+        out.append(max(min(max(solid.safety_radius, solid.physical_radius), near),
+                       solid.physical_radius))
+    return tuple(out)
+
+
 def fly_plan_3d(ws: Workspace, law2d, points: np.ndarray, lap: float | None, runs: int,
                 seed: int, noise_scale: float = 1.0, extra_time: float = 0.0):
     """Fly the 3-D tracked path ``points`` (N, 3) (its last lap opening at arc length
@@ -257,9 +278,13 @@ def fly_plan_3d(ws: Workspace, law2d, points: np.ndarray, lap: float | None, run
     from ltlplan.sim.flight import Rollouts
 
     path = path3(points, -1.0 if lap is None else lap)
-    law = law3d(ws, _solids(ws), law2d.mode, noise_scale, path.length,
-                "fast" if law2d.backend not in ("fast",) else law2d.backend)
-    law = replace(law, rho=law2d.rho_safe, rho_hard=law2d.rho_keep)
+    solids = _solids(ws)
+    law = law3d(ws, solids, law2d.mode, noise_scale, path.length)
+    radii = law.radii
+    if law2d.mode == RELAXED:
+        radii = (np.asarray(relaxed_radii_3d(ws, solids, path.points, noise_scale)),
+                 *radii[1:])
+    law = replace(law, rho=law2d.rho_safe, rho_hard=law2d.rho_keep, radii=radii)
     t_max = robustness.horizon(ws, path.length) + extra_time
     r = fly3d(ws, path, runs, seed, noise_scale, law=law, t_max=t_max)
     seg = np.clip(np.searchsorted(path.s, r.s, side="right") - 1, 0, len(path.s) - 2)
