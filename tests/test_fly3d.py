@@ -228,11 +228,12 @@ def test_simulate_on_a_site_with_heights_writes_z():
     import io
 
     from ltlplan.export.simulation import trajectory_csv
+    from ltlplan.sim.flight import Rollouts3D
     from ltlplan.sim.simulate import simulate
 
     ws = goal_site()
     r = simulate(ws, "G !obs & F goal", runs=1, seed=2)
-    assert r.rollouts.z is not None and r.metrics[0].outcome == "success"
+    assert isinstance(r.rollouts, Rollouts3D) and r.metrics[0].outcome == "success"
     rows = list(csv.DictReader(io.StringIO(trajectory_csv(r, 0))))
     pts = np.array([[float(w["x"]), float(w["y"]), float(w["z"])] for w in rows])
     h = independent_distance(ws, "hedge", pts) - ws.obstacles[0].safety_radius

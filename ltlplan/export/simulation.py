@@ -40,14 +40,15 @@ def trajectory_csv(result: SimResult, k: int = 0) -> str:
     rolls = result.rollouts
     n = int(rolls.steps[k])
     xy = rolls.states[:n, k, :2]
-    if rolls.z is None:
+    three = getattr(rolls, "z", None) is not None
+    if not three:
         h_safe, h_hard = clearances(ws, xy, rolls.t[:n])
         letters = labels_in_time(ws.obstacles, ws.regions, xy, rolls.t[:n])  # targets move
     else:
         h_safe, h_hard, letters = flown_3d(ws, rolls.points3(k), rolls.t[:n])
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
-    out.writerow(TRAJECTORY_COLUMNS if rolls.z is None else TRAJECTORY_COLUMNS_3D)
+    out.writerow(TRAJECTORY_COLUMNS_3D if three else TRAJECTORY_COLUMNS)
     theta = wrap_angle(rolls.states[:n, k, 2])
     names = [ob.name for ob in ws.obstacles]
     unknown = [names.index(u) for u in result.log.unknown]
@@ -64,7 +65,7 @@ def trajectory_csv(result: SimResult, k: int = 0) -> str:
             repr(float(rolls.s[i, k])), repr(float(rolls.cross_track[i, k])),
             ";".join(letters[i]), sensed, int(replans[i]),
         ]
-        if rolls.z is not None:  # a 3-D site: z after y, v_z after omega
+        if three:  # a 3-D site: z after y, v_z after omega
             row[6:6] = [repr(float(rolls.v_z[i, k]))]
             row[3:3] = [repr(float(rolls.z[i, k]))]
         out.writerow(row)
@@ -113,7 +114,7 @@ def path_csv(result: SimResult, k: int = 0) -> str:
     and the time it was adopted."""
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
-    three = result.rollouts.z is not None  # a 3-D path: z after y
+    three = getattr(result.rollouts, "z", None) is not None  # a 3-D path: z after y
     out.writerow([*PATH_COLUMNS[:2], "z", *PATH_COLUMNS[2:]] if three else PATH_COLUMNS)
     for index, t, pts, s, labels in tracked_pieces(result, k):
         for p, sv, lb in zip(pts.tolist(), s.tolist(), labels):

@@ -27,7 +27,7 @@ from ltlplan.workspace import Workspace
 
 __all__ = [
     "BLOCK", "MODE_BY_CLASS", "RECORD_BYTES", "TUBE_SLACK", "EventHandler", "FlightPlan",
-    "FlightSetup", "Leg", "Pinch", "Rollouts", "adopt", "check_flight_memory",
+    "FlightSetup", "Leg", "Pinch", "Rollouts", "Rollouts3D", "adopt", "check_flight_memory",
     "check_sensor_range", "check_start", "flight_path", "flight_plan", "flight_setup", "fly",
     "pinch", "relaxed_radii", "stale_key_warnings",
 ]
@@ -97,11 +97,19 @@ class Rollouts:
     cross_track: np.ndarray | None = None  # (S, B): signed distance to the path (left > 0)
     stuck_step: np.ndarray | None = None  # (B,) step at which the run stuck, -1 if not
     sensed_step: np.ndarray | None = None  # (B, K) step an obstacle was sensed, -1: never
-    z: np.ndarray | None = None  # (S, B): the altitude, on a 3-D site (None: a 2-D one)
-    v_z: np.ndarray | None = None  # (S, B): the climb rate flown, on a 3-D site
+
+
+@dataclass(frozen=True)
+class Rollouts3D(Rollouts):
+    """:class:`Rollouts` of a site with heights: the plan-view state in ``states``, the
+    altitude and the climb rate flown beside it (a 2-D site's rollouts are plain
+    :class:`Rollouts`, field for field as before)."""
+
+    z: np.ndarray | None = None  # (S, B)
+    v_z: np.ndarray | None = None  # (S, B)
 
     def points3(self, k: int) -> np.ndarray:
-        """The body positions (n, 3) = (x, y, z) of rollout ``k`` over its steps (3-D)."""
+        """The body positions (n, 3) = (x, y, z) of rollout ``k`` over its steps."""
         n = int(self.steps[k])
         return np.c_[self.states[:n, k, :2], self.z[:n, k]]
 

@@ -275,7 +275,7 @@ def fly_plan_3d(ws: Workspace, law2d, points: np.ndarray, lap: float | None, run
     ``lap``) under the 3-D law with ``law2d``'s mode, margins and QP backend; return the
     rollouts as :class:`ltlplan.sim.flight.Rollouts` (the plan-view state (x, y, theta) in
     ``states``, the altitude in ``z``, the climb rate in ``v_z``)."""
-    from ltlplan.sim.flight import Rollouts
+    from ltlplan.sim.flight import Rollouts3D
 
     path = path3(points, -1.0 if lap is None else lap)
     solids = _solids(ws)
@@ -289,7 +289,7 @@ def fly_plan_3d(ws: Workspace, law2d, points: np.ndarray, lap: float | None, run
     r = fly3d(ws, path, runs, seed, noise_scale, law=law, t_max=t_max)
     seg = np.clip(np.searchsorted(path.s, r.s, side="right") - 1, 0, len(path.s) - 2)
     runs_k = len(r.steps)
-    return Rollouts(
+    return Rollouts3D(
         t=r.t, states=np.ascontiguousarray(r.states[:, :, :3]), v=r.v, omega=r.omega,
         lam=r.lam, mode=r.mode.astype(np.int64), alive=r.alive, target=seg, steps=r.steps,
         time_to_goal=r.time_to_goal, lap_step=r.lap_step, stalls=np.zeros(runs_k, np.int64),

@@ -75,7 +75,7 @@ def judge(ws: Workspace, formula, fp: FlightPlan, rolls: Rollouts, k: int, relax
           infeasible: bool) -> RunMetrics:
     """Return the verdicts of rollout ``k``: goals, formula, clearances (in 3-D on a site
     with heights: :func:`ltlplan.sim.fly3d.judge_3d`)."""
-    if rolls.z is not None:
+    if getattr(rolls, "z", None) is not None:
         from ltlplan.sim.fly3d import judge_3d
 
         return judge_3d(ws, formula, fp, rolls, k, relaxed, infeasible)
