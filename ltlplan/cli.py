@@ -706,7 +706,7 @@ def simulate(workspace, spec_file, formula, soft, out_dir, runs, seed, noise_sca
         sys.exit(_simulate_sorties(ws, formula, spec_file, soft, out_dir, runs, seed,
                                    noise_scale, qp, min_success, max_memory, as_json,
                                    no_plots))
-    figures = figure_names(runs, plots=not no_plots)
+    figures = figure_names(runs, plots=not no_plots, three=getattr(ws, "is_3d", False))
     check_outputs(out_dir, output_names(runs, figures,
                                         ws.origin is not None and ws.altitude is not None))
     if map_file:
@@ -716,7 +716,7 @@ def simulate(workspace, spec_file, formula, soft, out_dir, runs, seed, noise_sca
     if _show_progress() and not _kernels_cached():
         _stderr("compiling the controller, once, about 30 s")
     from ltlplan.export.simulation import write_outputs
-    from ltlplan.plots import save_timeseries, save_trajectories
+    from ltlplan.plots import save_flight_profile, save_timeseries, save_trajectories
     from ltlplan.sim.simulate import simulate as run_simulate
 
     with _rollout_progress(runs) as progress:
@@ -725,7 +725,8 @@ def simulate(workspace, spec_file, formula, soft, out_dir, runs, seed, noise_sca
                               progress=progress, max_memory=max_memory, soft=soft)
     _warn(result.warnings)
     draw = {"trajectory.png": lambda p: save_trajectories(result, p),
-            "timeseries.png": lambda p: save_timeseries(result, p)}
+            "timeseries.png": lambda p: save_timeseries(result, p),
+            "profile.png": lambda p: save_flight_profile(result, p)}
     files = write_outputs(result, out_dir, [(name, draw[name]) for name in figures])
     if map_file:
         from ltlplan.maps import save_map

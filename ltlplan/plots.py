@@ -499,3 +499,32 @@ def _save(fig: Figure, path: str | Path) -> Path:
         fig.savefig(stage.path(path), dpi=120, bbox_inches="tight")
         stage.commit()
     return Path(path)
+
+
+def save_flight_profile(result, path: str | Path) -> Path:
+    """Save the side view of a 3-D simulation (the plan view is :func:`save_trajectories`'):
+    the site's profile (:func:`ltlplan.plots_profile.draw_profile`: ground, towers,
+    conductor curves and their tube, corridor bands) with the tracked path's altitude and
+    the flown altitudes (at most :data:`~ltlplan.maps.scene.MAX_FLIGHTS` runs, failures
+    first, coloured by outcome), each projected on the profile's axis."""
+    from ltlplan.plots_profile import draw_profile, profile_line
+
+    ws, rolls = result.workspace, result.rollouts
+    tracked = np.asarray(result.flight.path.points, dtype=float).reshape(-1, 3)
+    fig = Figure(figsize=(10, 4))
+    ax = fig.subplots()
+    draw_profile(ax, ws, tracked)
+    line = profile_line(ws)
+    axis = shapely.LineString(line.core if line is not None else tracked[:, :2])
+    names = [m.outcome for m in result.metrics]
+    labelled: set[str] = set()
+    for k in sorted(scene.flights_drawn(names), key=lambda k: names[k] != "success"):
+        pts = scene.decimated(rolls.points3(k), 2000)
+        s = shapely.line_locate_point(axis, shapely.points(pts[:, :2]))
+        label = None if names[k] in labelled else f"flown ({names[k]})"
+        labelled.add(names[k])
+        ax.plot(s, pts[:, 2], color=OUTCOME_COLORS.get(names[k], "black"), lw=0.8,
+                alpha=0.8 if len(names) == 1 else 0.4, label=label, zorder=3)
+    ax.legend(loc="upper right", fontsize=6)
+    ax.set_title(f"{_title(ws)}: profile of the flight")
+    return _save(fig, path)

@@ -300,3 +300,31 @@ def test_relaxed_flight_enters_the_margins_the_plan_enters_and_no_further():
         d = np.min([shapely.distance(shapely.Point(t["center"]), shapely.points(pts[:, :2]))
                     for t in towers], axis=0)
         assert d.min() >= 0.3 and d.min() < 1.8
+
+
+def test_cli_simulate_on_a_site_with_heights_writes_the_profile(cli, tmp_path):
+    """``ltlplan simulate`` on a 3-D site writes the side view beside the plan view, and a
+    trajectory CSV with the altitude."""
+    import csv
+
+    import matplotlib.image
+    import yaml
+
+    site_file = tmp_path / "s3.yaml"
+    data = {"bounds": {"x": [0, 10], "y": [-3, 3]}, "grid": {"resolution": 0.5},
+            "start": {"x": 0.5, "y": 0.0, "theta": 0.0, "z": 3.0},
+            "altitude": {"min": 1.0, "max": 5.0, "resolution": 1.0},
+            "obstacles": [{"name": "hedge", "center": [5.0, 0.0], "radius": 0.8,
+                           "safety_radius": 1.2, "height": 1.0}],
+            "regions": [{"name": "goal", "rect": {"min": [8.5, -0.5], "max": [9.5, 0.5]},
+                         "z": [2, 4]}],
+            "spec": "G !obs & F goal"}
+    site_file.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    run = cli("simulate", site_file, "-o", out)
+    assert run.returncode == 0, run.stderr
+    assert matplotlib.image.imread(out / "profile.png").shape[1] > 100
+    assert (out / "trajectory.png").exists()
+    with open(out / "trajectory.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert rows and min(float(r["z"]) for r in rows) > 2.0  # over the hedge, in the band

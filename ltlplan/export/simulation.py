@@ -142,13 +142,22 @@ def runs_csv(result: SimResult) -> str:
 FIGURES = ("trajectory.png", "timeseries.png")
 
 
-def figure_names(runs: int, plots: bool = True) -> list[str]:
-    """Return the figures a simulation of ``runs`` rollouts draws (none without plots).
+#: The side view of a 3-D site's flights, written beside the plan view.
+PROFILE = "profile.png"
+
+
+def figure_names(runs: int, plots: bool = True, three: bool = False) -> list[str]:
+    """Return the figures a simulation of ``runs`` rollouts draws (none without plots), with
+    the side view :data:`PROFILE` on a site with heights (``three``).
 
     >>> figure_names(1), figure_names(5), figure_names(1, plots=False)
     (['trajectory.png', 'timeseries.png'], ['trajectory.png'], [])
+    >>> figure_names(5, three=True)
+    ['trajectory.png', 'profile.png']
     """
-    return [] if not plots else list(FIGURES[:1 if runs > 1 else 2])
+    if not plots:
+        return []
+    return list(FIGURES[:1 if runs > 1 else 2]) + ([PROFILE] if three else [])
 
 
 def output_names(runs: int, figures: Sequence[str], geographic: bool) -> list[str]:
@@ -162,7 +171,8 @@ def output_names(runs: int, figures: Sequence[str], geographic: bool) -> list[st
 
 
 # Every name a simulation can write: what a reused folder may hold from an earlier run.
-OUTPUT_SET = frozenset(output_names(1, FIGURES, True) + output_names(2, FIGURES, True))
+OUTPUT_SET = frozenset(output_names(1, FIGURES, True) + output_names(2, FIGURES, True)
+                       + [PROFILE])
 
 
 def stale_outputs(out_dir: str | Path, names: Sequence[str]) -> list[Path]:
