@@ -126,12 +126,38 @@ def baseline_2d(flat: dict, xy: np.ndarray, runs: int, seed: int, noise: float
     return np.array(inside)
 
 
+def planned(tall: dict, xyz: np.ndarray, runs: int, seed: int, noise: float) -> str:
+    """The corridor planned in 3-D from the hand path's first point and flown by
+    ``simulate``'s own flight (:func:`ltlplan.sim.flight.fly`, the 3-D loop): a line of
+    figures, or why there is none (the 3-D planner may not handle the site yet)."""
+    from ltlplan.planning import plan
+    from ltlplan.sim.flight import flight_setup
+
+    data = copy.deepcopy(tall)
+    data["start"] = {"x": float(xyz[0, 0]), "y": float(xyz[0, 1]), "theta": 0.0,
+                     "z": float(xyz[0, 2])}
+    ws = workspace_from_dict(data)
+    try:
+        result = plan(ws)
+    except Exception as exc:  # noqa: BLE001 -- a bench reports, it does not stop
+        return f"not planned: {type(exc).__name__}: {str(exc).splitlines()[0][:100]}"
+    setup = flight_setup(ws, robustness.resolved(ws, noise), result, noise)
+    rolls = fly(setup.ws, setup.law(setup.mode, setup.first), setup.first, runs=runs,
+                seed=seed, noise_scale=noise)
+    depth = np.array([float(region_depth(next(r for r in ws.regions if r.name == "span"),
+                                         rolls.points3(k)).min()) for k in range(runs)])
+    return (f"{result.classification}, {(depth >= 0).mean():6.1%} inside (least depth "
+            f"{depth.min():+.3f} m)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--noise-scale", type=float, default=1.0,
                     help="multiplies the site's noise (sigma, sigma_z), in all three flights")
+    ap.add_argument("--plan", action="store_true",
+                    help="also plan the corridor in 3-D and fly the plan (the hand path's start)")
     args = ap.parse_args()
     flat, tall = sites()
     ws = workspace_from_dict(tall)
@@ -160,6 +186,8 @@ def main() -> None:
           f"corridor in the plane)  {t2:.1f} s")
     print(f"  flat 3-D, 3-D tube   : {(flat_depth >= 0).mean():6.1%} inside   (one altitude, "
           f"{level[0, 2]:.2f} m; least depth {flat_depth.min():+.3f} m)")
+    if args.plan:
+        print(f"  3-D plan, flown      : {planned(tall, xyz, args.runs, args.seed, noise)}")
 
 
 if __name__ == "__main__":
