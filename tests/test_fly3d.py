@@ -328,3 +328,14 @@ def test_cli_simulate_on_a_site_with_heights_writes_the_profile(cli, tmp_path):
     with open(out / "trajectory.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert rows and min(float(r["z"]) for r in rows) > 2.0  # over the hedge, in the band
+
+
+def test_a_path_into_a_barrier_stalls_and_escapes_round_it():
+    """A path at 2 m straight through the hedge's safety zone (its top at 2.2 m): the
+    barrier stops the flight head-on, the stall escape sends it round along the barrier's
+    tangent, and every run arrives with the safety radius kept (recomputed with shapely)."""
+    ws = site(lines=[])
+    r = fly3d(ws, path3([[0.5, 0, 2.0], [9.5, 0, 2.0]]), runs=3, seed=3, t_max=60.0)
+    assert np.all(r.stalls >= 1) and np.isfinite(r.time_to_goal).all()
+    for k in range(3):
+        assert independent_distance(ws, "hedge", r.points(k)).min() >= 1.2

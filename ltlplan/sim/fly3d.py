@@ -58,6 +58,7 @@ class Rollouts3:
     stuck_step: np.ndarray
     relaxed_steps: np.ndarray
     fallback_steps: np.ndarray
+    stalls: np.ndarray
 
     def points(self, k: int) -> np.ndarray:
         """The body positions (n, 3) = (x, y, z) of rollout ``k`` over its own steps."""
@@ -176,6 +177,7 @@ def fly3d(ws: Workspace, path: Path3, runs: int = 1, seed: int = 0, noise_scale:
     hold_steps, stuck_steps = round(p.hold_time / dt), round(p.stuck_time / dt)
     look = law.look
     hold_q = x0[[0, 1, 3]] + look * np.array([math.cos(x0[2]), math.sin(x0[2]), 0.0])
+    stall = _Stall(runs, p, dt, law.activation)
     for step in range(S):
         ids = np.flatnonzero(~done)
         if not ids.size:
@@ -194,7 +196,8 @@ def fly3d(ws: Workspace, path: Path3, runs: int = 1, seed: int = 0, noise_scale:
             cross = track.update(ids, pos, step)
             u_nom = follow3(law, X, track.sp[ids], track.stop_s(ids), track.passed_s(ids),
                             v_prev[ids], track.reached[ids] >= 0, path, dt)
-            mu_nom = velocity_of_q(X[:, 2], u_nom, look)
+            mu_nom = velocity_of_q(X[:, 2], u_nom, look) + stall.perturbation(
+                ids, step, q, bar, track, rec.s)
         inp = law.filtered(X, mu_nom, bar)
         rec.write(step, ids, X, inp, law.recorded_mode(inp.fallback), track.sp[ids], cross)
         noise = draws[ids, step % draws.shape[1]] if stream is not None else None
@@ -208,7 +211,52 @@ def fly3d(ws: Workspace, path: Path3, runs: int = 1, seed: int = 0, noise_scale:
             stuck_at[ids[lazy]] = step
             finished |= lazy
         done[ids[finished]] = True
-    return rec.rollouts(dt, state, track, stuck_at)
+    return rec.rollouts(dt, state, track, stuck_at, stall.count)
+
+
+class _Stall:
+    """The 2-D loop's stall escape in 3-D: a rollout following its path, short of the end
+    and not perturbed, that gained less than ``stall_distance`` over ``stall_window`` with a
+    safety barrier within the activation distance stalls; for one window its nominal
+    look-ahead velocity gains ``delta`` along the nearest barrier's horizontal tangent,
+    turned toward the carrot (ties: left)."""
+
+    def __init__(self, runs: int, p, dt: float, activation: float) -> None:
+        self.window = max(1, round(p.stall_window / dt))
+        self.stall, self.delta, self.activation = float(p.stall_distance), float(p.delta), \
+            float(activation)
+        self.since = np.full(runs, self.window + 1, dtype=np.int64)
+        self.left = np.zeros(runs, dtype=np.int64)
+        self.dir = np.zeros((runs, 3))
+        self.count = np.zeros(runs, dtype=np.int64)
+
+    def perturbation(self, ids, step, q, bar, track, s_rec) -> np.ndarray:
+        """The perturbations (len(ids), 3) of this step, stalls detected and counted."""
+        W = self.window
+        self.since[ids] += 1
+        if not bar.h_safe.shape[1] or step < W:
+            return np.zeros((len(ids), 3))
+        near = np.argmin(bar.h_safe, axis=1)
+        rows = np.arange(len(ids))
+        gained = track.sp[ids] - s_rec[step - W, ids]
+        new = ((track.reached[ids] < 0) & (self.left[ids] == 0) & (self.since[ids] > W)
+               & (gained < self.stall) & (bar.h_safe[rows, near] < self.activation))
+        if new.any():
+            g = bar.grad[rows[new], near[new]]
+            tangent = np.c_[-g[:, 1], g[:, 0], np.zeros(len(g))]
+            norm = np.linalg.norm(tangent, axis=1)
+            tangent = np.where(norm[:, None] > 1e-9, tangent / np.maximum(norm, 1e-300)[:, None],
+                               np.array([0.0, 0.0, 1.0]))  # a barrier right below: climb
+            k = ids[new]
+            carrot = path_point3(track.path, np.minimum(track.sp[k] + track.carrot,
+                                                        track.stop_s(k)))
+            away = (tangent * (carrot - q[new])).sum(axis=1) < -1e-9
+            self.dir[k] = np.where(away[:, None], -tangent, tangent)
+            self.left[k], self.since[k] = W, 0
+            self.count[k] += 1
+        on = self.left[ids] > 0
+        self.left[ids[on]] -= 1
+        return np.where(on[:, None], self.delta * self.dir[ids], 0.0)
 
 
 class _Recording:
@@ -235,7 +283,7 @@ class _Recording:
         self.relaxed[ids] += inp.relaxed
         self.fallback[ids] += inp.fallback
 
-    def rollouts(self, dt, state, track, stuck_at) -> Rollouts3:
+    def rollouts(self, dt, state, track, stuck_at, stalls) -> Rollouts3:
         used = int(self.steps.max()) if len(self.steps) else 0
         x, s = self.x[:used], self.s[:used]
         for k, n in enumerate(self.steps):
@@ -246,7 +294,7 @@ class _Recording:
         return Rollouts3(np.arange(used) * dt, x, self.u[:used, :, 0], self.u[:used, :, 1],
                          self.u[:used, :, 2], self.lam[:used], mode, self.alive[:used], s,
                          self.cross[:used], self.steps.copy(), ttg, track.lap.copy(),
-                         stuck_at, self.relaxed.copy(), self.fallback.copy())
+                         stuck_at, self.relaxed.copy(), self.fallback.copy(), stalls.copy())
 
 
 def relaxed_radii_3d(ws: Workspace, solids, points: np.ndarray, noise_scale: float = 1.0
@@ -292,7 +340,7 @@ def fly_plan_3d(ws: Workspace, law2d, points: np.ndarray, lap: float | None, run
     return Rollouts3D(
         t=r.t, states=np.ascontiguousarray(r.states[:, :, :3]), v=r.v, omega=r.omega,
         lam=r.lam, mode=r.mode.astype(np.int64), alive=r.alive, target=seg, steps=r.steps,
-        time_to_goal=r.time_to_goal, lap_step=r.lap_step, stalls=np.zeros(runs_k, np.int64),
+        time_to_goal=r.time_to_goal, lap_step=r.lap_step, stalls=r.stalls,
         relaxed_steps=r.relaxed_steps, fallback_steps=r.fallback_steps, s=r.s,
         cross_track=r.cross_track, stuck_step=r.stuck_step,
         sensed_step=np.full((runs_k, len(law2d.obstacles)), -1, dtype=np.int64),
@@ -343,7 +391,7 @@ def judge_3d(ws: Workspace, formula, fp, rolls, k: int, relaxed: bool, infeasibl
         min_clearance=float(h_safe.min()) if n else math.nan,
         min_physical_clearance=float(h_hard.min()) if n else math.nan, steps=n,
         duration=n * ws.controller.dt,
-        time_to_goal=None if not np.isfinite(ttg) else float(ttg), stalls=0,
+        time_to_goal=None if not np.isfinite(ttg) else float(ttg), stalls=int(rolls.stalls[k]),
         relaxed_steps=int(rolls.relaxed_steps[k]), fallback_steps=int(rolls.fallback_steps[k]),
         outcome=outcome.name, outcome_detail=outcome.detail)
 
