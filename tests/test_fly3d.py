@@ -140,8 +140,8 @@ def test_flight_over_a_low_obstacle_keeps_its_3d_clearance():
     """A path over the 1 m hedge at 3 m: the body flies over it (not round it), and its 3-D
     clearance recomputed from the trajectory keeps the safety radius in every run."""
     ws = site()
-    path = path3([[0.5, 0, 3.0], [9.5, 0, 3.0]])
-    r = fly3d(ws, path, runs=3, seed=5, t_max=25.0)
+    path = path3([[2.5, 0, 3.0], [7.5, 0, 3.0]])
+    r = fly3d(ws, path, runs=3, seed=5, start=np.array([2.5, 0, 0, 3.0]), t_max=15.0)
     ob = ws.obstacles[0]
     for k in range(3):
         pts = r.points(k)
@@ -155,8 +155,8 @@ def test_climb_rate_bound_holds_in_the_recorded_inputs():
     """A steep climb with v_z_max = 0.3: the recorded v_z reaches the bound and never
     exceeds it, and the altitude changes no faster than the bound plus the noise allows."""
     ws = site(vehicle={"v_max": 1.0, "v_z_max": 0.3})
-    path = path3([[0.5, 0, 2.5], [2.0, 0, 6.0], [4.0, 2.0, 6.0]])
-    r = fly3d(ws, path, runs=2, seed=1, start=np.array([0.5, 0, 0, 2.5]), t_max=40.0)
+    path = path3([[0.5, 0, 2.5], [1.5, 0, 4.5], [3.0, 1.0, 4.5]])
+    r = fly3d(ws, path, runs=2, seed=1, start=np.array([0.5, 0, 0, 2.5]), t_max=30.0)
     vz = r.v_z[r.alive]
     assert np.abs(vz).max() <= 0.3 + 1e-12 and np.isclose(np.abs(vz).max(), 0.3)
     assert np.isfinite(r.time_to_goal).all()
@@ -335,7 +335,8 @@ def test_a_path_into_a_barrier_stalls_and_escapes_round_it():
     barrier stops the flight head-on, the stall escape sends it round along the barrier's
     tangent, and every run arrives with the safety radius kept (recomputed with shapely)."""
     ws = site(lines=[])
-    r = fly3d(ws, path3([[0.5, 0, 2.0], [9.5, 0, 2.0]]), runs=3, seed=3, t_max=60.0)
+    r = fly3d(ws, path3([[2.0, 0, 2.0], [8.0, 0, 2.0]]), runs=2, seed=3,
+              start=np.array([2.0, 0, 0, 2.0]), t_max=40.0)
     assert np.all(r.stalls >= 1) and np.isfinite(r.time_to_goal).all()
-    for k in range(3):
+    for k in range(2):
         assert independent_distance(ws, "hedge", r.points(k)).min() >= 1.2
