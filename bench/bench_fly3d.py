@@ -141,6 +141,8 @@ def planned(tall: dict, xyz: np.ndarray, runs: int, seed: int, noise: float) -> 
         result = plan(ws)
     except Exception as exc:  # noqa: BLE001 -- a bench reports, it does not stop
         return f"not planned: {type(exc).__name__}: {str(exc).splitlines()[0][:100]}"
+    if result.classification == "infeasible":
+        return f"infeasible: {str(result.reason)[:110]}"
     setup = flight_setup(ws, robustness.resolved(ws, noise), result, noise)
     rolls = fly(setup.ws, setup.law(setup.mode, setup.first), setup.first, runs=runs,
                 seed=seed, noise_scale=noise)
