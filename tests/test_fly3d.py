@@ -340,3 +340,25 @@ def test_a_path_into_a_barrier_stalls_and_escapes_round_it():
     assert np.all(r.stalls >= 1) and np.isfinite(r.time_to_goal).all()
     for k in range(2):
         assert independent_distance(ws, "hedge", r.points(k)).min() >= 1.2
+
+
+def test_3d_law_gives_the_same_inputs_on_every_qp_backend():
+    """The hard 3-D QP answered by the fast solver and by the cvxpy reference (and the
+    relaxed one by OSQP and by cvxpy) give the same inputs near the hedge and the wire."""
+    ws = site()
+    solids = solids_of(ws)
+    rng = np.random.default_rng(8)
+    B = 120
+    states = np.c_[rng.uniform(3.0, 7.0, B), rng.uniform(-2.8, 1.5, B),
+                   rng.uniform(-np.pi, np.pi, B), rng.uniform(0.5, 4.0, B)]
+    q = np.c_[states[:, 0] + 0.2 * np.cos(states[:, 2]),
+              states[:, 1] + 0.2 * np.sin(states[:, 2]), states[:, 3]]
+    nominal = np.array([5.0, 0.0, 1.0]) - q
+    got = []
+    for backend in ("fast", "cvxpy"):
+        law = ControlLaw3(solids, ws.vehicle, ws.controller, v_z_max=0.5, rho=0.05,
+                          rho_hard=0.08, backend=backend)
+        inp = law.filtered(states, nominal, law.barriers(q))
+        got.append(np.c_[inp.v, inp.omega, inp.v_z, inp.relaxed, inp.fallback])
+    assert got[0][:, 3].any()  # some answers came from the relaxed QP
+    assert np.allclose(got[0], got[1], rtol=0, atol=1e-7)

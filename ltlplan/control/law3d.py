@@ -148,7 +148,8 @@ def inputs_of_mu(theta: np.ndarray, mu: np.ndarray, look: float) -> np.ndarray:
 @dataclass(frozen=True)
 class ControlLaw3:
     """The 3-D controller of one run: solids, limits, gains, mode, margins and QP backend
-    (``backend`` the hard QP's; the relaxed QP, n = 4, is OSQP's)."""
+    (``backend`` the hard QP's, and the relaxed QP's (n = 4) unless it is ``fast``: then
+    OSQP's)."""
 
     solids: tuple
     vehicle: Vehicle
@@ -297,7 +298,9 @@ class ControlLaw3:
         A, b = self.relaxed_rows(theta, bar)
         p = self.params
         x0 = np.c_[mu_nom, np.zeros(len(mu_nom))]
-        res = solve_qp_batch(x0, A, b, weights=[p.k1, p.k1, p.k1, p.k2], backend="osqp",
+        # n = 4: beyond the fast solver (n <= 3), so OSQP unless another backend was chosen
+        backend = "osqp" if self.backend == "fast" else self.backend
+        res = solve_qp_batch(x0, A, b, weights=[p.k1, p.k1, p.k1, p.k2], backend=backend,
                              tol=QP_TOL)
         mu = np.where(res.feasible[:, None], np.nan_to_num(res.x[:, :3]), 0.0)
         worst = np.flatnonzero(~res.feasible)

@@ -327,7 +327,7 @@ def fly_plan_3d(ws: Workspace, law2d, points: np.ndarray, lap: float | None, run
 
     path = path3(points, -1.0 if lap is None else lap)
     solids = _solids(ws)
-    law = law3d(ws, solids, law2d.mode, noise_scale, path.length)
+    law = law3d(ws, solids, law2d.mode, noise_scale, path.length, law2d.backend)
     radii = law.radii
     if law2d.mode == RELAXED:
         radii = (np.asarray(relaxed_radii_3d(ws, solids, path.points, noise_scale)),
