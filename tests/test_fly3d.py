@@ -362,3 +362,33 @@ def test_3d_law_gives_the_same_inputs_on_every_qp_backend():
         got.append(np.c_[inp.v, inp.omega, inp.v_z, inp.relaxed, inp.fallback])
     assert got[0][:, 3].any()  # some answers came from the relaxed QP
     assert np.allclose(got[0], got[1], rtol=0, atol=1e-7)
+
+
+def test_fallback_maximises_the_least_hard_barrier_rate():
+    """Where both QPs are infeasible (the look-ahead point deep in the hedge's hard zone), the
+    fallback's input does at least as well on min_j (dh_j/dt + alpha h_j) as any of 4000
+    random inputs of the box (rates recomputed from the returned input)."""
+    ws = site(lines=[])
+    solids = solids_of(ws)
+    law = ControlLaw3(solids, ws.vehicle, ws.controller, v_z_max=0.5, rho=0.05, rho_hard=0.08)
+    # look-ahead points a few cm from the hedge's core, below its top: no input of the box
+    # leaves fast enough for the hard rows
+    q = np.array([[5.03, 0.01, 0.5], [4.98, -0.02, 0.8], [5.0, 0.04, 0.2]])
+    theta = np.array([2.5, 0.3, -1.0])
+    states = np.c_[q[:, 0] - 0.2 * np.cos(theta), q[:, 1] - 0.2 * np.sin(theta), theta,
+                   q[:, 2]]
+    bar = law.barriers(q)
+    inp = law.filtered(states, np.zeros((3, 3)), bar)
+    lp = inp.fallback & ~inp.relaxed  # both QPs infeasible: the max-min LP's input
+    assert inp.fallback.all() and lp.any()
+    rng = np.random.default_rng(0)
+    box = np.array([ws.vehicle.v_max, ws.vehicle.omega_max, 0.5])
+    trial = rng.uniform(-1, 1, (4000, 3)) * box
+    # below the hedge's top its barrier does not change with z: the least-norm input keeps 0
+    assert np.all(inp.v_z[lp] == 0.0)
+    for i in np.flatnonzero(lp):
+        def least(u, i=i):
+            mu = velocity_of_q(np.full(len(u), states[i, 2]), u, law.look)
+            return (mu @ bar.grad[i].T + law.params.alpha * bar.h_hard[i]).min(axis=1)
+        best = least(np.array([[inp.v[i], inp.omega[i], inp.v_z[i]]]))[0]
+        assert best >= least(trial).max() - 1e-7

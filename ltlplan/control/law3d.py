@@ -251,24 +251,36 @@ class ControlLaw3:
 
     def fallback(self, theta: np.ndarray, bar: Barriers3) -> np.ndarray:
         """The input of the box maximising the least hard-barrier rate alpha h_hard + dh/dt
-        (an LP per item), as mu (B, 3)."""
-        from scipy.optimize import linprog
-
-        veh, look = self.vehicle, self.look
+        (an LP per item), the least (box-scaled L1) of those when several do, as mu (B, 3):
+        with rates that do not depend on an input, that input stays 0."""
         out = np.zeros((len(theta), 3))
-        bounds = [(-veh.v_max, veh.v_max), (-veh.omega_max, veh.omega_max),
-                  (-self.v_z_max, self.v_z_max), (None, None)]
         eye = np.eye(3)
         for i, th in enumerate(theta):
             # the rate of barrier j under input u is g_j . J u
-            J = velocity_of_q(np.full(3, th), eye, look).T
-            rate = bar.grad[i] @ J
-            A = np.c_[-rate, np.ones(len(rate))]
-            res = linprog([0.0, 0.0, 0.0, -1.0], A_ub=A, b_ub=self.params.alpha * bar.h_hard[i],
-                          bounds=bounds, method="highs")
-            u = res.x[:3] if res.status == 0 else np.zeros(3)
-            out[i] = J @ u
+            J = velocity_of_q(np.full(3, th), eye, self.look).T
+            out[i] = J @ self._max_min(bar.grad[i] @ J, self.params.alpha * bar.h_hard[i])
         return out
+
+    def _max_min(self, rate: np.ndarray, offset: np.ndarray) -> np.ndarray:
+        """argmax over the input box of min_j (rate_j . u + offset_j), least-norm."""
+        from scipy.optimize import linprog
+
+        veh = self.vehicle
+        box = np.array([veh.v_max, veh.omega_max, self.v_z_max])
+        K = len(rate)
+        top = linprog([0.0, 0.0, 0.0, -1.0], A_ub=np.c_[-rate, np.ones(K)], b_ub=offset,
+                      bounds=[*((-b, b) for b in box), (None, None)], method="highs")
+        if top.status != 0:
+            return np.zeros(3)
+        best = top.x[3] - 1e-9 * (1.0 + abs(top.x[3]))
+        # then min sum |u_i| / box_i over the optimal face: u and its bound a, -a <= u <= a
+        eye = np.eye(3)
+        A = np.vstack([np.c_[-rate, np.zeros((K, 3))], np.c_[eye, -eye], np.c_[-eye, -eye]])
+        b = np.r_[offset - best, np.zeros(6)]
+        least = linprog(np.r_[np.zeros(3), 1.0 / box], A_ub=A, b_ub=b,
+                        bounds=[*((-v, v) for v in box), *((0, v) for v in box)],
+                        method="highs")
+        return least.x[:3] if least.status == 0 else top.x[:3]
 
     def filtered(self, states: np.ndarray, mu_nom: np.ndarray, bar: Barriers3) -> Inputs3:
         """Return the inputs the safety filter makes of the nominal look-ahead velocities
