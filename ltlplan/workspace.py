@@ -7,9 +7,10 @@ there and one more field on :class:`Workspace`. Every error names the file and t
 from __future__ import annotations
 
 import difflib
+import itertools
 import math
 import re
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -292,12 +293,26 @@ class Workspace:
     power: PowerModel | None = None
     stations: tuple[Station, ...] = ()
     objective: str | None = None
+    #: issue 24: the team's drones (empty on a single-drone site), the tasks of
+    #: ``spec: {hard, tasks}`` as (name, formula, weight or None), ``team.separation``
+    vehicles: tuple[TeamMember, ...] = ()
+    tasks: tuple[tuple[str, str, float | None], ...] = ()
+    team_separation: float | None = None
 
     def __post_init__(self) -> None:
         if self.min_resolution is None:
             object.__setattr__(self, "min_resolution", self.resolution / 4)
         if self.grid_resolution is None:
             object.__setattr__(self, "grid_resolution", self.resolution)
+
+    def for_member(self, name: str) -> Workspace:
+        """Return the single-drone workspace of team member ``name``: its start, vehicle,
+        noise, stations and battery, the hard spec, no vehicles and no tasks."""
+        for m in self.vehicles:
+            if m.name == name:
+                return m.workspace
+        known = ", ".join(m.name for m in self.vehicles) or "none"
+        raise InputError(f"{self.path}: vehicles: no vehicle named {name!r} (vehicles: {known})")
 
     @property
     def resolution_name(self) -> str:
@@ -338,6 +353,20 @@ class Workspace:
         """The grid's cell counts (nx, ny)."""
         xmin, ymin, xmax, ymax = self.bounds
         return (round((xmax - xmin) / self.resolution), round((ymax - ymin) / self.resolution))
+
+
+@dataclass(frozen=True)
+class TeamMember:
+    """One drone of a team (``vehicles[k]``): its name, start pose, vehicle, noise, landing
+    stations and battery; ``workspace`` is its single-drone site (:meth:`Workspace.for_member`)."""
+
+    name: str
+    start: tuple[float, float, float]
+    vehicle: Vehicle
+    noise: Noise
+    stations: tuple[Station, ...] = ()
+    battery: Battery | None = None
+    workspace: Workspace | None = field(default=None, compare=False, repr=False)
 
 
 #: Names Spot reads as its constants, never as a proposition
@@ -710,8 +739,11 @@ def _read_spec(r: _Reader, value, out: dict) -> None:
 
 
 def _read_soft_spec(r: _Reader, value: dict, out: dict) -> None:
-    """``spec: {hard: LTL, soft: [{name, formula, weight}, ...]}`` (issue 12)."""
-    r.mapping(value, "spec", ["hard", "soft"], required=["hard"])
+    """``spec: {hard: LTL, soft: [{name, formula, weight}, ...]}`` (issue 12), and
+    ``tasks: [{name, formula, weight?}]`` (issue 24)."""
+    r.mapping(value, "spec", ["hard", "soft", "tasks"], required=["hard"])
+    if "tasks" in value:
+        out["tasks"] = _read_tasks(r, value["tasks"])
     if not isinstance(value["hard"], str):
         raise r.fail("spec.hard", "expected an LTL formula as a string (quote it)")
     soft, seen = [], set()
@@ -732,6 +764,137 @@ def _read_soft_spec(r: _Reader, value: dict, out: dict) -> None:
         soft.append((name, item["formula"],
                      r.number(item["weight"], f"{where}.weight", minimum=0, strict=True)))
     out["spec"], out["soft"] = value["hard"], tuple(soft)
+
+
+def _read_tasks(r: _Reader, value) -> tuple[tuple[str, str, float | None], ...]:
+    """``spec.tasks``: each ``{name, formula, weight?}``; a weight makes the task soft."""
+    tasks, seen = [], set()
+    for k, item in enumerate(r.items(value, "spec.tasks")):
+        where = f"spec.tasks[{k}]"
+        item = r.mapping(item, where, ["name", "formula", "weight"], required=["name", "formula"])
+        name = item["name"]
+        if isinstance(name, Unquoted):
+            raise r.fail(f"{where}.name", name.advice(ap=False))
+        if not isinstance(name, str) or not NAME_RE.match(name) or name in seen:
+            raise r.fail(f"{where}.name", f"name {name!r} must match [a-z_][a-z0-9_]* and "
+                         "be unique among the tasks")
+        if not isinstance(item["formula"], str):
+            raise r.fail(f"{where}.formula", "expected an LTL formula as a string (quote it)")
+        seen.add(name)
+        weight = (None if item.get("weight") is None else
+                  r.number(item["weight"], f"{where}.weight", minimum=0, strict=True))
+        tasks.append((name, item["formula"], weight))
+    return tuple(tasks)
+
+
+def _read_team(r: _Reader, value, out: dict) -> None:
+    d = r.mapping(value, "team", ["separation"], required=["separation"])
+    out["team_separation"] = r.number(d["separation"], "team.separation", minimum=0,
+                                      strict=True)
+
+
+def _read_team_alone(r: _Reader, value, out: dict) -> None:
+    raise r.fail("team", "team keys need vehicles: give the site's vehicles [{name, start}] "
+                 "in place of its start")
+
+
+def _fold_tasks(out: dict) -> None:
+    """A single-drone site's tasks are its mission: the unweighted ones conjoined to the
+    hard spec, the weighted ones soft."""
+    tasks = out.get("tasks", ())
+    hard = [f"({f})" for _, f, w in tasks if w is None]
+    if hard:
+        out["spec"] = " & ".join([f"({out['spec']})", *hard])
+    out["soft"] = out.get("soft", ()) + tuple((n, f, w) for n, f, w in tasks if w is not None)
+
+
+#: The keys a ``vehicles[k]`` entry may hold.
+MEMBER_KEYS = ["name", "start", "vehicle", "noise", "stations", "battery"]
+
+
+def _member_data(r: _Reader, data: dict, item, k: int) -> tuple[str, dict]:
+    """The name of ``vehicles[k]`` and the single-drone document it flies: the site's keys,
+    its own start, stations and battery, its vehicle and noise over the site's."""
+    where = f"vehicles[{k}]"
+    m = r.mapping(item, where, MEMBER_KEYS, required=["name", "start"])
+    name = m["name"]
+    if isinstance(name, Unquoted):
+        raise r.fail(f"{where}.name", name.advice(ap=False))
+    if not isinstance(name, str) or not NAME_RE.match(name):
+        raise r.fail(f"{where}.name", f"name {name!r} must match [a-z_][a-z0-9_]*")
+    doc = {key: v for key, v in data.items() if key not in ("vehicles", "team")}
+    doc["start"] = m["start"]
+    for key in ("vehicle", "noise"):
+        if key in m:
+            if not isinstance(m[key], dict):
+                raise r.fail(f"{where}.{key}", "expected a mapping of the keys it overrides")
+            doc[key] = {**(data.get(key) or {}), **m[key]}
+    if "battery" in m:
+        doc["vehicle"] = {**(doc.get("vehicle") or {}), "battery": m["battery"]}
+    if "stations" in m:
+        doc["stations"] = m["stations"]
+    spec = data.get("spec")
+    if isinstance(spec, dict):
+        doc["spec"] = {"hard": spec.get("hard")}
+    return name, doc
+
+
+#: The keys of a member's own (an error in them is named under ``vehicles[k].``).
+_MEMBER_OWN = ("start", "vehicle", "noise", "stations")
+
+
+def _member_workspace(r: _Reader, doc: dict, k: int) -> Workspace:
+    """The single-drone workspace of ``vehicles[k]``, its errors named under that key."""
+    try:
+        return workspace_from_dict(doc, r.path)
+    except InputError as err:
+        text, head = str(err), f"{r.path}: "
+        rest = text.removeprefix(head)
+        if rest.startswith(_MEMBER_OWN):
+            raise InputError(f"{head}vehicles[{k}].{rest}", err.detail) from None
+        raise
+
+
+def _team_workspace(r: _Reader, data: dict) -> Workspace:
+    """A site with ``vehicles:``: the site read with the first member's start, its
+    members each read as a single-drone site."""
+    if "start" in data:
+        raise r.fail("start", "a site with vehicles gives each its own start "
+                     "(vehicles[k].start); remove the top-level start")
+    items = r.items(data["vehicles"], "vehicles")
+    if not items:
+        raise r.fail("vehicles", "give at least one vehicle {name, start}")
+    members, seen = [], set()
+    for k, item in enumerate(items):
+        name, doc = _member_data(r, data, item, k)
+        if name in seen:
+            raise r.fail(f"vehicles[{k}].name", f"'{name}' names two vehicles; names must "
+                         "be unique")
+        seen.add(name)
+        ws = _member_workspace(r, doc, k)
+        members.append(TeamMember(name, ws.start, ws.vehicle, ws.noise, ws.stations,
+                                  ws.battery, ws))
+    site = {key: v for key, v in data.items() if key not in ("vehicles", "team")}
+    site["start"] = items[0]["start"]
+    ws = workspace_from_dict(site, r.path)
+    out: dict[str, Any] = {"vehicles": tuple(members), "spec": members[0].workspace.spec,
+                           "soft": members[0].workspace.soft}
+    if "team" in data:
+        _read_team(r, data["team"], out)
+    _check_starts(r, out.get("team_separation"), members)
+    return replace(ws, **out)
+
+
+def _check_starts(r: _Reader, separation: float | None, members: list) -> None:
+    """Two drones starting closer than the separation: no delay can part them."""
+    if separation is None:
+        return
+    for (i, a), (j, b) in itertools.combinations(enumerate(members), 2):
+        d = math.dist(a.start[:2], b.start[:2])
+        if d < separation:
+            raise r.fail(f"vehicles[{j}].start", f"'{b.name}' starts {d:.3g} m from "
+                         f"'{a.name}' (vehicles[{i}]), closer than team.separation "
+                         f"{separation:g} m; move a start")
 
 
 #: The workspace format versions this reader knows.
@@ -806,6 +969,8 @@ _READERS = {
     "objective": lambda r, value, out: out.update(objective=read_objective(r, value)),
     "noise": _block(Noise, "noise"),
     "controller": _block(Controller, "controller"),
+    "vehicles": lambda r, value, out: None,  # read by _team_workspace
+    "team": _read_team_alone,
 }
 _REQUIRED = ["bounds", "grid", "start"]
 
@@ -856,6 +1021,9 @@ def workspace_from_dict(data: Any, path: str = "<workspace>") -> Workspace:
     r = _Reader(path)
     if isinstance(data, dict) and "version" in data:
         _read_version(r, data["version"], {})  # before anything a later version may change
+    if isinstance(data, dict) and "vehicles" in data:  # issue 24: a team
+        r.mapping(data, "", list(_READERS), required=["bounds", "grid", "vehicles"])
+        return _team_workspace(r, data)
     r.mapping(data, "", list(_READERS), required=_REQUIRED)
     out: dict[str, Any] = {}
     for key, reader in _READERS.items():  # fixed order: lines before inspections
@@ -866,6 +1034,7 @@ def workspace_from_dict(data: Any, path: str = "<workspace>") -> Workspace:
         out["regions"] = out.get("regions", ()) + _inspection_regions(
             r, inspections, out.get("obstacles", ()))
     _read_inspection_keys(r, out)
+    _fold_tasks(out)
     ws = Workspace(path=path, name_keys=dict(r.names), given=frozenset(r.given), **out)
     _validate(r, ws)
     return ws

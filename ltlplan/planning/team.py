@@ -1,0 +1,411 @@
+"""Planning a team (issue 24): the site's tasks allocated to its vehicles, each vehicle's
+mission (``hard`` and its tasks) planned by :func:`~ltlplan.planning.plan.plan`, the timed
+paths kept ``team.separation`` apart by start delays.
+
+The objective is lexicographic: the weight of the soft tasks given up, then the makespan
+(the latest vehicle's finish: its delay, prefix and one cycle, at ``v_cruise`` with the
+actions' hovers), then the total time. ``exact`` enumerates every assignment, planning each
+(vehicle, task set) once; ``scalable`` plans each task once alone, builds the cost model of
+:mod:`ltlplan.synth.team` from those plans and searches it, then plans each vehicle's own
+tasks (``lower_bound`` is the model's).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ltlplan.exceptions import InputError, LtlplanError
+from ltlplan.paths.lasso import LassoPath
+from ltlplan.planning.result import INFEASIBLE, PlanResult
+from ltlplan.synth.team import Model, enumerate_allocations, local_search, lower_bound
+from ltlplan.workspace import TeamMember, Workspace
+
+__all__ = ["MemberPlan", "TeamInfeasible", "TeamPlan", "TimedPath", "min_separation",
+           "plan_team", "timed_path"]
+
+#: ``method="auto"`` enumerates when there are at most this many assignments.
+EXACT_LIMIT = 729
+
+
+class TeamInfeasible(LtlplanError):
+    """No allocation, or no plan keeping the separation (exit code 1)."""
+
+    exit_code = 1
+
+
+@dataclass(frozen=True)
+class TimedPath:
+    """A vehicle's planned positions: ``points`` (n, d) at times ``t`` (n,) in seconds, the
+    start delay included. Before ``t[0]`` and after ``t[-1]`` the vehicle stays put, unless
+    ``cycle`` (the index opening the recurring cycle, whose last point closes it) is given:
+    then it flies the cycle again and again.
+
+    >>> p = TimedPath("a", np.array([[0., 0], [2, 0]]), np.array([1., 3]))
+    >>> p.position(np.array([0., 2, 9])).tolist()
+    [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]
+    """
+
+    name: str
+    points: np.ndarray
+    t: np.ndarray
+    cycle: int | None = None
+
+    @property
+    def period(self) -> float:
+        """The seconds of one cycle (0 when the vehicle stays at its end)."""
+        return 0.0 if self.cycle is None else float(self.t[-1] - self.t[self.cycle])
+
+    @property
+    def finish(self) -> float:
+        return float(self.t[-1])
+
+    def position(self, t: np.ndarray) -> np.ndarray:
+        """Return the positions (len(t), d) at the times ``t``."""
+        t = np.asarray(t, dtype=float)
+        if self.period > 0:
+            c0 = float(self.t[self.cycle])
+            t = np.where(t > self.t[-1], c0 + np.mod(t - c0, self.period), t)
+        return np.stack([np.interp(t, self.t, self.points[:, d])
+                         for d in range(self.points.shape[1])], axis=1)
+
+    def delayed(self, seconds: float) -> TimedPath:
+        return replace(self, t=self.t + seconds)
+
+    def breakpoints(self, horizon: float) -> np.ndarray:
+        """The times up to ``horizon`` where the velocity may change, cycles unrolled."""
+        times = [self.t]
+        if self.period > 0:
+            lap = self.t[self.cycle:]
+            n = math.ceil(max(0.0, horizon - self.t[-1]) / self.period)
+            times += [lap + self.period * (i + 1) for i in range(n)]
+        out = np.concatenate(times)
+        return out[out <= horizon]
+
+
+@dataclass(frozen=True)
+class MemberPlan:
+    """One vehicle's part: its tasks, its single-drone workspace (spec: ``hard`` and its
+    tasks), the plan, its start delay (s) and its timed path."""
+
+    name: str
+    tasks: tuple[str, ...]
+    workspace: Workspace
+    result: PlanResult
+    delay: float
+    timed: TimedPath
+
+    @property
+    def time_s(self) -> float:
+        """Seconds from the delayed start to the end of the first cycle."""
+        return self.timed.finish - self.delay
+
+
+@dataclass(frozen=True)
+class TeamPlan:
+    """The team's plan: the members, the separation kept, the makespan and total time (s),
+    the closest pair over time, the lower bound of the makespan and the method."""
+
+    members: tuple[MemberPlan, ...]
+    separation: float | None
+    makespan: float
+    total_time: float
+    min_separation: dict | None
+    lower_bound: float
+    method: str
+
+    @property
+    def gap(self) -> float:
+        """The makespan over its lower bound, less one (0 for an exact allocation)."""
+        if self.method == "exact" or self.lower_bound <= 0:
+            return 0.0
+        return max(0.0, self.makespan / self.lower_bound - 1.0)
+
+
+def _plan_time(result: PlanResult) -> float:
+    """Seconds of a plan's prefix and one cycle (inf for no plan)."""
+    if result.classification == INFEASIBLE or result.lasso is None:
+        return math.inf
+    if result.time_s is not None:
+        return float(result.time_s)
+    length = result.prefix_cost + result.suffix_cost
+    return float(length / result.workspace.vehicle.v_cruise)
+
+
+def member_workspace(ws: Workspace, member: TeamMember, tasks) -> Workspace:
+    """Return ``member``'s single-drone workspace whose spec is ``hard`` and the ``tasks``
+    ((name, formula, weight) triples), the weighted ones soft."""
+    base = ws.for_member(member.name)
+    hard = [f"({ws.spec})"] + [f"({f})" for _, f, w in tasks if w is None]
+    soft = tuple((n, f, w) for n, f, w in tasks if w is not None)
+    return replace(base, spec=" & ".join(hard), soft=base.soft + soft, tasks=())
+
+
+class _Planner:
+    """Plans (vehicle, task set) once each."""
+
+    def __init__(self, ws: Workspace, plan_kwargs: dict) -> None:
+        from ltlplan.planning.plan import plan
+
+        self.ws, self.kwargs, self._plan = ws, plan_kwargs, plan
+        self.cache: dict[tuple[int, frozenset[int]], PlanResult] = {}
+
+    def result(self, k: int, tasks: frozenset[int]) -> PlanResult:
+        key = (k, tasks)
+        if key not in self.cache:
+            chosen = [self.ws.tasks[j] for j in sorted(tasks)]
+            mws = member_workspace(self.ws, self.ws.vehicles[k], chosen)
+            self.cache[key] = self._plan(mws, **self.kwargs)
+        return self.cache[key]
+
+    def cost(self, k: int, tasks: frozenset[int]) -> tuple[float, float]:
+        r = self.result(k, tasks)
+        return (r.given_up_weight, _plan_time(r))
+
+
+def _hover_at(ws: Workspace, result: PlanResult) -> dict[int, float]:
+    """Seconds held at each waypoint index (the actions' hovers, sorties' swaps)."""
+    if not result.sortie_plan:
+        names = {a.name: a.hover for a in ws.actions}
+        return {k: sum(names.get(lab, 0.0) for lab in w.labels)
+                for k, w in enumerate(result.waypoints) if set(w.labels) & set(names)}
+    out, base = {}, 0
+    swaps = {s.region: s.swap_time for s in ws.stations}
+    for s in result.sortie_plan:
+        for k, action in s.actions:
+            out[base + k] = out.get(base + k, 0.0) + action.hover
+        end = base + len(s.waypoints) - 1
+        out[end] = out.get(end, 0.0) + swaps.get(s.end, 0.0) * (s is not result.sortie_plan[-1])
+        base += len(s.waypoints)
+    return out
+
+
+def timed_path(name: str, ws: Workspace, result: PlanResult, delay: float = 0.0) -> TimedPath:
+    """Return the timed path of a plan on ``ws``: from the start, its waypoints at
+    ``v_cruise`` with each hover held, its cycle once (then repeated), ``delay`` s late."""
+    holds = _hover_at(ws, result)
+    path = LassoPath.of(result.waypoints, ws.start[:2])
+    pts: list[tuple[float, float]] = [path.start]
+    wait: list[float] = [0.0]
+    for k, p in enumerate(path.prefix + path.cycle):
+        pts.append(p)
+        wait.append(holds.get(k, 0.0))
+    cycle = None
+    if path.recurs:
+        cycle = 1 + len(path.prefix)
+        pts.append(path.cycle[0])
+        wait.append(wait[cycle])
+    points, times, now = [], [], float(delay)
+    for k, p in enumerate(pts):
+        if k:
+            now += math.dist(pts[k - 1], p) / ws.vehicle.v_cruise
+        points.append(p)
+        times.append(now)
+        if wait[k] > 0:
+            if cycle is not None and k == cycle:
+                cycle = len(points) - 1  # the cycle opens where its hover does
+            now += wait[k]
+            points.append(p)
+            times.append(now)
+    return TimedPath(name, np.asarray(points, dtype=float), np.asarray(times), cycle)
+
+
+def _pair_min(a: TimedPath, b: TimedPath, horizon: float) -> tuple[float, float]:
+    """The least distance of two timed paths up to ``horizon`` and when: the relative
+    motion is linear between the merged breakpoints, minimised in closed form on each."""
+    t = np.unique(np.concatenate([[0.0, horizon], a.breakpoints(horizon),
+                                  b.breakpoints(horizon)]))
+    t = t[(t >= 0) & (t <= horizon)]
+    rel = a.position(t) - b.position(t)
+    if len(t) == 1:
+        return float(np.linalg.norm(rel[0])), float(t[0])
+    r0, dr, dt = rel[:-1], np.diff(rel, axis=0), np.diff(t)
+    den = (dr * dr).sum(axis=1)
+    s = np.where(den > 0, -(r0 * dr).sum(axis=1) / np.where(den > 0, den, 1.0), 0.0)
+    s = np.clip(s, 0.0, 1.0)
+    d = np.linalg.norm(r0 + s[:, None] * dr, axis=1)
+    i = int(np.argmin(d))
+    return float(d[i]), float(t[i] + s[i] * dt[i])
+
+
+def horizon_of(paths) -> float:
+    """Seconds the separation is checked over: every finish, and one more lap of the
+    longest cycle."""
+    return max((p.finish for p in paths), default=0.0) + max((p.period for p in paths),
+                                                             default=0.0)
+
+
+def min_separation(paths) -> dict | None:
+    """Return ``{distance, t, pair}`` of the closest pair of timed paths over time (None
+    for fewer than two)."""
+    paths = list(paths)
+    horizon = horizon_of(paths)
+    best = None
+    for a, b in itertools.combinations(paths, 2):
+        d, t = _pair_min(a, b, horizon)
+        if best is None or d < best["distance"]:
+            best = {"distance": d, "t": t, "pair": [a.name, b.name]}
+    return best
+
+
+def _conflicts(paths: list[TimedPath], separation: float, who: int | None = None):
+    """The pairs (i, j, distance, t) closer than ``separation`` (only those with ``who``)."""
+    horizon = horizon_of(paths)
+    out = []
+    for i, j in itertools.combinations(range(len(paths)), 2):
+        if who is not None and who not in (i, j):
+            continue
+        d, t = _pair_min(paths[i], paths[j], horizon)
+        if d < separation:
+            out.append((i, j, d, t))
+    return sorted(out, key=lambda c: c[3])
+
+
+def _delays(paths: list[TimedPath], separation: float, speed: float) -> list[float]:
+    """The start delays that keep every pair ``separation`` apart: the earliest conflict's
+    pair, the smaller delay of either that clears it of every other vehicle, until none is
+    left (steps of the separation's flying time). Raises :class:`TeamInfeasible`."""
+    delays = [0.0] * len(paths)
+    step = separation / speed
+    limit = 2 * horizon_of(paths) + step
+    for _ in range(4 * len(paths) ** 2):
+        current = [p.delayed(d) for p, d in zip(paths, delays, strict=True)]
+        found = _conflicts(current, separation)
+        if not found:
+            return delays
+        i, j, d, t = found[0]
+        best = None
+        for who in (i, j):
+            extra = step
+            while extra <= limit:
+                trial = list(current)
+                trial[who] = current[who].delayed(extra)
+                if not _conflicts(trial, separation, who):
+                    break
+                extra += step
+            if extra <= limit:
+                finish = max(p.finish for p in trial)
+                if best is None or (finish, extra) < best[:2]:
+                    best = (finish, extra, who)
+        if best is None:
+            raise TeamInfeasible(
+                f"'{paths[i].name}' and '{paths[j].name}' come {d:.3g} m apart at "
+                f"t = {t:.1f} s, closer than team.separation {separation:g} m, and no start "
+                "delay parts them")
+        delays[best[2]] += best[1]
+    raise TeamInfeasible("no start delays found that keep every pair team.separation apart")
+
+
+def _exact(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], float]:
+    assign, key = enumerate_allocations(len(ws.vehicles), len(ws.tasks), planner.cost)
+    sets = [frozenset(j for j, a in enumerate(assign) if a == k) for k in range(len(ws.vehicles))]
+    return sets, key[1]  # the optimum before any delay
+
+
+def _task_points(ws: Workspace, j: int, result: PlanResult) -> tuple:
+    """Where the plan of task ``j`` alone enters and leaves the task's regions, the metres
+    between, and its hovers."""
+    from ltlplan.interfaces import spot as spot_tool
+
+    aps = set(spot_tool.formula_aps(spot_tool.parse_formula(ws.tasks[j][1]))) - {
+        o.name for o in ws.obstacles} - {"obs"}
+    path = LassoPath.of(result.waypoints, result.workspace.start[:2])
+    pts = path.vertices()
+    labels = [set()] + [set(w.labels) for w in result.waypoints]
+    labels += [labels[1 + len(path.prefix)]] if path.recurs else []
+    hit = [k for k, lab in enumerate(labels[:len(pts)]) if lab & aps] or [len(pts) - 1]
+    a, b = hit[0], hit[-1]
+    inner = sum(math.dist(p, q) for p, q in itertools.pairwise(pts[a:b + 1]))
+    hold = sum(_hover_at(result.workspace, result).values())
+    return pts[a], pts[b], inner, hold
+
+
+def _nearest_member(ws: Workspace, j: int) -> int:
+    """The vehicle whose start is nearest the task's regions (or the first)."""
+    names = set(ws.tasks[j][1].replace("(", " ").replace(")", " ").split())
+    shapes = [r.shape.geometry.centroid for r in ws.regions if r.name in names]
+    if not shapes:
+        return 0
+    c = np.mean([(s.x, s.y) for s in shapes], axis=0)
+    return int(np.argmin([math.dist(c, m.start[:2]) for m in ws.vehicles]))
+
+
+def _scalable(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], float]:
+    """The model's allocation (each task planned alone once) and its lower bound."""
+    rows = []
+    for j in range(len(ws.tasks)):
+        k = _nearest_member(ws, j)
+        r = planner.result(k, frozenset({j}))
+        if r.lasso is None:
+            name, _, weight = ws.tasks[j]
+            if weight is None:
+                raise TeamInfeasible(f"{ws.path}: spec.tasks[{j}]: task '{name}' is "
+                                     f"infeasible for '{ws.vehicles[k].name}': {r.reason}")
+            rows.append((ws.vehicles[k].start[:2], ws.vehicles[k].start[:2], 0.0, 0.0))
+            continue
+        rows.append(_task_points(ws, j, r))
+    model = Model(np.array([m.start[:2] for m in ws.vehicles], dtype=float),
+                  np.array([m.vehicle.v_cruise for m in ws.vehicles], dtype=float),
+                  np.array([r[0] for r in rows], dtype=float).reshape(-1, 2),
+                  np.array([r[1] for r in rows], dtype=float).reshape(-1, 2),
+                  np.array([r[2] for r in rows], dtype=float),
+                  np.array([r[3] for r in rows], dtype=float))
+    sets, _, _ = local_search(model)
+    return sets, lower_bound(model)
+
+
+def _method(ws: Workspace, method: str) -> str:
+    if method not in ("auto", "exact", "scalable"):
+        raise InputError(f"--method: must be auto, exact or scalable, got {method!r}")
+    if method != "auto":
+        return method
+    return "exact" if len(ws.vehicles) ** len(ws.tasks) <= EXACT_LIMIT else "scalable"
+
+
+def plan_team(ws: Workspace, *, method: str = "auto", **plan_kwargs) -> TeamPlan:
+    """Return the team's plan (see the module's docstring); ``plan_kwargs`` go to every
+    :func:`~ltlplan.planning.plan.plan` call. Raises :class:`TeamInfeasible` (exit 1) when a
+    vehicle's mission has no plan or no delays keep the separation, :class:`InputError` for
+    a site without vehicles."""
+    if not ws.vehicles:
+        raise InputError(f"{ws.path}: vehicles: a team plan needs vehicles [{{name, start}}]")
+    if ws.spec is None:
+        raise InputError(f"{ws.path}: spec: a team needs spec: {{hard, tasks}}")
+    chosen = _method(ws, method)
+    planner = _Planner(ws, plan_kwargs)
+    sets, bound = (_exact if chosen == "exact" else _scalable)(ws, planner)
+    members = []
+    for k, (member, tasks) in enumerate(zip(ws.vehicles, sets, strict=True)):
+        r = planner.result(k, tasks)
+        names = tuple(ws.tasks[j][0] for j in sorted(tasks))
+        if r.lasso is None or not r.feasible:
+            raise TeamInfeasible(f"{ws.path}: vehicles[{k}]: '{member.name}' has no plan for "
+                                 f"its tasks {', '.join(names) or '(none)'}: {r.reason}")
+        mws = member_workspace(ws, member, [ws.tasks[j] for j in sorted(tasks)])
+        members.append(MemberPlan(member.name, names, mws, r, 0.0,
+                                  timed_path(member.name, mws, r)))
+    return _separated(ws, members, bound, chosen)
+
+
+def _separated(ws: Workspace, members: list[MemberPlan], bound: float, method: str) -> TeamPlan:
+    """The team plan with start delays keeping the separation, its closest pair checked."""
+    paths = [m.timed for m in members]
+    sep = ws.team_separation
+    if sep is not None and len(paths) > 1:
+        speed = max(m.workspace.vehicle.v_cruise for m in members)
+        delays = _delays(paths, sep, speed)
+        members = [replace(m, delay=d, timed=m.timed.delayed(d))
+                   for m, d in zip(members, delays, strict=True)]
+    closest = min_separation([m.timed for m in members])
+    if sep is not None and closest is not None and closest["distance"] < sep:
+        raise TeamInfeasible(f"'{closest['pair'][0]}' and '{closest['pair'][1]}' come "
+                             f"{closest['distance']:.3g} m apart at t = {closest['t']:.1f} s, "
+                             f"closer than team.separation {sep:g} m")
+    finishes = [m.timed.finish for m in members]
+    makespan = max(finishes, default=0.0)
+    total = float(sum(m.time_s for m in members))
+    return TeamPlan(tuple(members), sep, makespan, total, closest,
+                    min(bound, makespan), method)
