@@ -529,6 +529,11 @@ def plan(ctx, workspace, spec_file, formula, soft, alpha, output, fmt, laps, end
     _needs_output(ctx, output, ("fmt", "end"))
     ws = _load(workspace, drone)
     out_format = _check_plan_outputs(ws, output, fmt, dot_file, plot_file, map_file)
+    if ws.vehicles:  # issue 24: a team, one plan per vehicle
+        _plan_team(ws, workspace, output, out_format, plot_file, as_json, formula or spec_file
+                   or soft, {"alpha": alpha, "noise_scale": noise_scale, "objective": objective,
+                             "max_memory": max_memory},
+                   {"autopilot": autopilot, "drone": _drone_info(ws, drone), "end": end})
     with _stages(ws, "planning") as progress:
         result = run_plan(ws, formula=formula, spec_file=spec_file, alpha=alpha,
                           max_memory=max_memory, progress=progress, noise_scale=noise_scale,
@@ -546,7 +551,8 @@ def plan(ctx, workspace, spec_file, formula, soft, alpha, output, fmt, laps, end
                             allow_margin, ending, map_file, _drone_info(ws, drone))
     if as_json:
         said = () if ending is None else ending.warnings  # what the ending chose, and why
-        _print_json({**result.to_dict(), "warnings": [*result.warnings, *said],
+        data = result.to_dict()
+        _print_json({**data, "makespan": data["time_s"], "warnings": [*result.warnings, *said],
                      "ending": None if ending is None else ending.to_dict()})
     else:
         _summary(f"ltlplan plan {workspace}", [
@@ -564,6 +570,52 @@ def plan(ctx, workspace, spec_file, formula, soft, alpha, output, fmt, laps, end
           + ([("written", ", ".join(map(str, written)))] if written else []))
         _soft_table(result.soft)
     sys.exit(_exit_code(result.classification))
+
+
+def _plan_team(ws, workspace, output, out_format, plot_file, as_json, replaced, options,
+               writing) -> None:
+    """``plan`` on a team site (issue 24): allocate, plan, separate; write every vehicle's
+    files and the figure together, or none; exit as the plans' classes say."""
+    from ltlplan.export.files import Staging
+    from ltlplan.export.team import team_dict, write_team_missions
+    from ltlplan.planning.team import plan_team
+
+    if replaced:
+        raise InputError(f"{ws.path}: spec.tasks: a team's missions are its tasks; "
+                         "--formula, --spec and --soft do not apply")
+    with _stages(ws, "planning the team") as progress:
+        team = plan_team(ws, progress=progress, **options)
+    for m in team.members:
+        _refuse_unverified(m.result, output, False)
+    files, stale, warnings = {}, [], [w for m in team.members for w in m.result.warnings]
+    with Staging() as stage:
+        if output:
+            files, stale, said = write_team_missions(team, output, out_format, stage,
+                                                     **writing)
+            warnings += said
+        if plot_file:
+            from ltlplan.plots_team import team_figure
+
+            team_figure(team).savefig(stage.path(plot_file), dpi=120, bbox_inches="tight")
+        stage.commit()
+    for old in stale:
+        old.unlink(missing_ok=True)
+    _warn(warnings)
+    given_up = any(m.result.given_up_weight > 0 for m in team.members)
+    if as_json:
+        _print_json({**team_dict(team, files), "classification": "partial" if given_up
+                     else "feasible", "warnings": warnings})
+    else:
+        closest = team.min_separation
+        _summary(f"ltlplan plan {workspace}", [
+            *[(m.name, (f"{', '.join(m.tasks) or 'no task'}: {m.time_s:.1f} s, delay "
+               f"{m.delay:.1f} s")) for m in team.members],
+            ("makespan", (f"{team.makespan:.1f} s (lower bound {team.lower_bound:.1f} s, "
+                         f"{team.method})")),
+            ("closest pair", "-" if closest is None else
+             f"{closest['distance']:.2f} m at {closest['t']:.1f} s ({', '.join(closest['pair'])})"),
+        ] + ([("written", ", ".join(f for fs in files.values() for f in fs))] if files else []))
+    sys.exit(_exit_code("partial" if given_up else "feasible"))
 
 
 def _kernels_cached() -> bool:

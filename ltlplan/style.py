@@ -38,6 +38,10 @@ OUTCOME_COLORS: dict[str, str] = {
     "left_region": "#e377c2", "abandoned": "#7f7f7f", "stuck": "#8c564b",
     "timeout": "#ff7f0e", "missed_goal": "#bcbd22"}
 
+#: One colour per vehicle of a team (issue 24), in the vehicles' order, repeated past ten.
+TEAM_COLORS: tuple[str, ...] = ("#253494", "#e6550d", "#31a354", "#756bb1", "#de2d26",
+                                "#3182bd", "#636363", "#d6616b", "#8c6d31", "#17becf")
+
 #: The suffixes of an inspection corridor's end parts (``span1_start`` of ``span1``).
 PART_SUFFIXES = ("_start", "_end")
 

@@ -53,6 +53,12 @@ class TimedPath:
     points: np.ndarray
     t: np.ndarray
     cycle: int | None = None
+    #: the index into ``points`` where each of the plan's waypoints is reached (one lap)
+    marks: tuple[int, ...] = ()
+
+    def waypoint_times(self) -> list[float]:
+        """Return the planned time (s) each waypoint is reached, in the plan's order."""
+        return [float(self.t[i]) for i in self.marks]
 
     @property
     def period(self) -> float:
@@ -198,19 +204,22 @@ def timed_path(name: str, ws: Workspace, result: PlanResult, delay: float = 0.0)
         cycle = 1 + len(path.prefix)
         pts.append(path.cycle[0])
         wait.append(wait[cycle])
-    points, times, now = [], [], float(delay)
+    points, times, marks, now = [], [], [], float(delay)
     for k, p in enumerate(pts):
         if k:
             now += math.dist(pts[k - 1], p) / ws.vehicle.v_cruise
         points.append(p)
         times.append(now)
+        if 0 < k <= len(result.waypoints):
+            marks.append(len(points) - 1)
         if wait[k] > 0:
             if cycle is not None and k == cycle:
                 cycle = len(points) - 1  # the cycle opens where its hover does
             now += wait[k]
             points.append(p)
             times.append(now)
-    return TimedPath(name, np.asarray(points, dtype=float), np.asarray(times), cycle)
+    return TimedPath(name, np.asarray(points, dtype=float), np.asarray(times), cycle,
+                     tuple(marks))
 
 
 def _pair_min(a: TimedPath, b: TimedPath, horizon: float) -> tuple[float, float]:
