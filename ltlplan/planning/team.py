@@ -55,6 +55,9 @@ class TimedPath:
     cycle: int | None = None
     #: the index into ``points`` where each of the plan's waypoints is reached (one lap)
     marks: tuple[int, ...] = ()
+    #: seconds after ``t[0]`` the plan proper ends when a way home follows it (None: at
+    #: ``t[-1]``)
+    done: float | None = None
 
     def waypoint_times(self) -> list[float]:
         """Return the planned time (s) each waypoint is reached, in the plan's order."""
@@ -67,7 +70,8 @@ class TimedPath:
 
     @property
     def finish(self) -> float:
-        return float(self.t[-1])
+        """The time the plan proper ends (the way home after it not counted)."""
+        return float(self.t[-1] if self.done is None else self.t[0] + self.done)
 
     def position(self, t: np.ndarray) -> np.ndarray:
         """Return the positions (len(t), d) at the times ``t``."""
@@ -150,22 +154,63 @@ def member_workspace(ws: Workspace, member: TeamMember, tasks) -> Workspace:
     return replace(base, spec=" & ".join(hard), soft=base.soft + soft, tasks=())
 
 
+#: A vehicle with more hard ``F`` tasks than this flies them in the model's order: a
+#: conjunction of n ``F`` tasks is an automaton of 2^n states.
+SEQUENCE_FROM = 3
+
+
+def sequenced(tasks) -> str | None:
+    """Return ``F (p1 & F (p2 & ... F pn))`` for hard tasks ``F p1``, ..., ``F pn`` in that
+    order (it implies their conjunction, with an automaton linear in n), None when a task
+    is not of that form.
+
+    >>> sequenced([("a", "F a", None), ("b", "F (b & X c)", None)])
+    'F ((a) & F (b & Xc))'
+    """
+    from ltlplan.interfaces import spot as spot_tool
+
+    spot, _ = spot_tool._spot()
+    inner = []
+    for _, formula, _ in tasks:
+        f = spot_tool.parse_formula(formula)
+        if f.kind() != spot.op_F:
+            return None
+        inner.append(str(f[0]))
+    text = f"F ({inner[-1]})"
+    for p in reversed(inner[:-1]):
+        text = f"F (({p}) & {text})"
+    return text
+
+
 class _Planner:
-    """Plans (vehicle, task set) once each."""
+    """Plans (vehicle, task set) once each; ``orders`` (the model's) sequence big sets."""
 
     def __init__(self, ws: Workspace, plan_kwargs: dict) -> None:
         from ltlplan.planning.plan import plan
 
         self.ws, self.kwargs, self._plan = ws, plan_kwargs, plan
-        self.cache: dict[tuple[int, frozenset[int]], PlanResult] = {}
+        self.cache: dict[tuple[int, frozenset[int]], tuple[Workspace, PlanResult]] = {}
+        self.orders: dict[tuple[int, frozenset[int]], tuple[int, ...]] = {}
 
-    def result(self, k: int, tasks: frozenset[int]) -> PlanResult:
+    def workspace(self, k: int, tasks: frozenset[int]) -> Workspace:
+        order = self.orders.get((k, tasks), tuple(sorted(tasks)))
+        chosen = [self.ws.tasks[j] for j in order]
+        mws = member_workspace(self.ws, self.ws.vehicles[k], chosen)
+        hard = [t for t in chosen if t[2] is None]
+        chain = sequenced(hard) if len(hard) > SEQUENCE_FROM else None
+        if chain is None:
+            return mws
+        return replace(mws, spec=f"({self.ws.spec}) & {chain}")
+
+    def planned(self, k: int, tasks: frozenset[int]) -> tuple[Workspace, PlanResult]:
         key = (k, tasks)
         if key not in self.cache:
-            chosen = [self.ws.tasks[j] for j in sorted(tasks)]
-            mws = member_workspace(self.ws, self.ws.vehicles[k], chosen)
-            self.cache[key] = self._plan(mws, **self.kwargs)
+            mws = self.workspace(k, tasks)
+            self.cache[key] = (mws, self._plan(mws, **self.kwargs))
         return self.cache[key]
+
+    def result(self, k: int, tasks: frozenset[int]) -> PlanResult:
+        return self.planned(k, tasks)[1]
 
     def cost(self, k: int, tasks: frozenset[int]) -> tuple[float, float]:
         r = self.result(k, tasks)
@@ -189,11 +234,25 @@ def _hover_at(ws: Workspace, result: PlanResult) -> dict[int, float]:
     return out
 
 
-def timed_path(name: str, ws: Workspace, result: PlanResult, delay: float = 0.0) -> TimedPath:
+def _way_home(ws: Workspace, result: PlanResult) -> tuple[tuple[float, float], ...]:
+    """The ``rtl`` way home of a plan that does not recur (none otherwise, or when ``auto``
+    lands instead)."""
+    from ltlplan.planning.ending import plan_ending
+
+    if result.sortie_plan or LassoPath.of(result.waypoints, ws.start[:2]).recurs:
+        return ()
+    ending = plan_ending(result, "auto", ws.start[:2])
+    return tuple(ending.waypoints) if ending.kind == "rtl" else ()
+
+
+def timed_path(name: str, ws: Workspace, result: PlanResult, delay: float = 0.0,
+               home: bool = False) -> TimedPath:
     """Return the timed path of a plan on ``ws``: from the start, its waypoints at
-    ``v_cruise`` with each hover held, its cycle once (then repeated), ``delay`` s late."""
+    ``v_cruise`` with each hover held, its cycle once (then repeated), ``delay`` s late;
+    with ``home``, a plan that does not recur then flies its ``rtl`` way home."""
     holds = _hover_at(ws, result)
     path = LassoPath.of(result.waypoints, ws.start[:2])
+    way = _way_home(ws, result) if home else ()
     pts: list[tuple[float, float]] = [path.start]
     wait: list[float] = [0.0]
     for k, p in enumerate(path.prefix + path.cycle):
@@ -218,8 +277,13 @@ def timed_path(name: str, ws: Workspace, result: PlanResult, delay: float = 0.0)
             now += wait[k]
             points.append(p)
             times.append(now)
+    finish = now
+    for p in way:
+        now += math.dist(points[-1], p) / ws.vehicle.v_cruise
+        points.append(p)
+        times.append(now)
     return TimedPath(name, np.asarray(points, dtype=float), np.asarray(times), cycle,
-                     tuple(marks))
+                     tuple(marks), finish - delay if way else None)
 
 
 def _pair_min(a: TimedPath, b: TimedPath, horizon: float) -> tuple[float, float]:
@@ -243,7 +307,7 @@ def _pair_min(a: TimedPath, b: TimedPath, horizon: float) -> tuple[float, float]
 def horizon_of(paths) -> float:
     """Seconds the separation is checked over: every finish, and one more lap of the
     longest cycle."""
-    return max((p.finish for p in paths), default=0.0) + max((p.period for p in paths),
+    return max((float(p.t[-1]) for p in paths), default=0.0) + max((p.period for p in paths),
                                                              default=0.0)
 
 
@@ -342,6 +406,49 @@ def _nearest_member(ws: Workspace, j: int) -> int:
     return int(np.argmin([math.dist(c, m.start[:2]) for m in ws.vehicles]))
 
 
+def _grid_metres(ws: Workspace, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Metres (sources x targets) of the shortest 8-connected ways between the points on a
+    grid of the site (twice its resolution), round every obstacle's safety radius: the
+    model's legs (a straight leg would cross a conductor)."""
+    import shapely
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    xmin, ymin, xmax, ymax = ws.bounds
+    res = 2 * ws.resolution
+    nx, ny = max(1, round((xmax - xmin) / res)), max(1, round((ymax - ymin) / res))
+    xs, ys = xmin + (np.arange(nx) + 0.5) * res, ymin + (np.arange(ny) + 0.5) * res
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    zones = [o.geometry.buffer(o.safety_radius) for o in ws.obstacles]
+    blocked = (shapely.contains_xy(shapely.union_all(zones), gx, gy) if zones
+               else np.zeros(gx.shape, dtype=bool))
+    idx = np.arange(nx * ny).reshape(nx, ny)
+    rows, cols, w = [], [], []
+    for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        a = idx[max(0, -dx):nx - max(0, dx), max(0, -dy):ny - max(0, dy)]
+        b = idx[max(0, dx):nx - max(0, -dx) or None, max(0, dy):ny - max(0, -dy) or None]
+        a, b = a.ravel(), b.ravel()
+        ok = ~blocked.ravel()[a] & ~blocked.ravel()[b]
+        rows += [a[ok], b[ok]]
+        cols += [b[ok], a[ok]]
+        w += [np.full(2 * ok.sum() // 2, res * math.hypot(dx, dy))] * 2
+    graph = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
+                       shape=(nx * ny, nx * ny)).tocsr()
+
+    def cell(p: np.ndarray) -> np.ndarray:
+        i = np.clip(((p[:, 0] - xmin) / res).astype(int), 0, nx - 1)
+        j = np.clip(((p[:, 1] - ymin) / res).astype(int), 0, ny - 1)
+        return idx[i, j]
+
+    src, dst = cell(sources), cell(targets)
+    dist = dijkstra(graph, indices=np.unique(src))
+    row = {c: k for k, c in enumerate(np.unique(src))}
+    out = dist[[row[c] for c in src]][:, dst]
+    # a point in a blocked cell (a start beside a tower): fall back on the straight leg
+    straight = np.hypot(*(sources[:, None, :] - targets[None, :, :]).transpose(2, 0, 1))
+    return np.where(np.isfinite(out), np.maximum(out, straight), straight)
+
+
 def _scalable(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], float]:
     """The model's allocation (each task planned alone once) and its lower bound."""
     rows = []
@@ -356,13 +463,17 @@ def _scalable(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], f
             rows.append((ws.vehicles[k].start[:2], ws.vehicles[k].start[:2], 0.0, 0.0))
             continue
         rows.append(_task_points(ws, j, r))
-    model = Model(np.array([m.start[:2] for m in ws.vehicles], dtype=float),
+    starts = np.array([m.start[:2] for m in ws.vehicles], dtype=float)
+    entry = np.array([r[0] for r in rows], dtype=float).reshape(-1, 2)
+    leave = np.array([r[1] for r in rows], dtype=float).reshape(-1, 2)
+    metres = _grid_metres(ws, np.concatenate([starts, leave]), entry)
+    model = Model(metres[:len(starts)],
                   np.array([m.vehicle.v_cruise for m in ws.vehicles], dtype=float),
-                  np.array([r[0] for r in rows], dtype=float).reshape(-1, 2),
-                  np.array([r[1] for r in rows], dtype=float).reshape(-1, 2),
-                  np.array([r[2] for r in rows], dtype=float),
+                  metres[len(starts):], np.array([r[2] for r in rows], dtype=float),
                   np.array([r[3] for r in rows], dtype=float))
     sets, _, _ = local_search(model)
+    for k, tasks in enumerate(sets):
+        planner.orders[(k, tasks)] = model.route(k, tasks)[1]
     return sets, lower_bound(model)
 
 
@@ -374,8 +485,11 @@ def _method(ws: Workspace, method: str) -> str:
     return "exact" if len(ws.vehicles) ** len(ws.tasks) <= EXACT_LIMIT else "scalable"
 
 
-def plan_team(ws: Workspace, *, method: str = "auto", **plan_kwargs) -> TeamPlan:
-    """Return the team's plan (see the module's docstring); ``plan_kwargs`` go to every
+def plan_team(ws: Workspace, *, method: str = "auto", home: bool = True,
+              **plan_kwargs) -> TeamPlan:
+    """Return the team's plan (see the module's docstring); with ``home``, a vehicle whose
+    plan does not recur flies home after it as its mission file's ``rtl`` ending does (the
+    timed path, hence the separation, includes it). ``plan_kwargs`` go to every
     :func:`~ltlplan.planning.plan.plan` call. Raises :class:`TeamInfeasible` (exit 1) when a
     vehicle's mission has no plan or no delays keep the separation, :class:`InputError` for
     a site without vehicles."""
@@ -393,9 +507,9 @@ def plan_team(ws: Workspace, *, method: str = "auto", **plan_kwargs) -> TeamPlan
         if r.lasso is None or not r.feasible:
             raise TeamInfeasible(f"{ws.path}: vehicles[{k}]: '{member.name}' has no plan for "
                                  f"its tasks {', '.join(names) or '(none)'}: {r.reason}")
-        mws = member_workspace(ws, member, [ws.tasks[j] for j in sorted(tasks)])
+        mws = planner.planned(k, tasks)[0]
         members.append(MemberPlan(member.name, names, mws, r, 0.0,
-                                  timed_path(member.name, mws, r)))
+                                  timed_path(member.name, mws, r, home=home)))
     return _separated(ws, members, bound, chosen)
 
 

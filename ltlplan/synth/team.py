@@ -1,10 +1,11 @@
 """The allocation search of a team (issue 24) on a cost model: which vehicle does which task,
 minimising the makespan (the latest vehicle's time), ties to the total time.
 
-The model: vehicle ``k`` starts at ``starts[k]`` and flies at ``speeds[k]``; task ``j`` is
-entered at ``entry[j]``, left at ``exit[j]`` and takes ``inner[j]`` metres plus ``hold[j]``
-seconds in between. A vehicle's time for an ordered set of tasks is its straight legs and the
-tasks' own flights; the best order of a set is exact (Held-Karp dynamic programming over
+The model: vehicle ``k`` flies at ``speeds[k]``, ``start_to[k, j]`` metres from its start to
+where task ``j`` is entered; ``exit_to[i, j]`` metres lead from where task ``i`` is left to
+where ``j`` is entered, and task ``j`` takes ``inner[j]`` metres plus ``hold[j]`` seconds in
+between (the caller measures the metres round the obstacles). A vehicle's time for an ordered
+set of tasks is its legs and the tasks' own flights; the best order of a set is exact (Held-Karp dynamic programming over
 subsets, up to :data:`DP_LIMIT` tasks, else cheapest insertion). The assignment is improved by
 min-max local search (moves and swaps off the latest vehicle), so the work grows linearly in
 the vehicles for a fixed number of tasks per vehicle. :func:`lower_bound` bounds every
@@ -31,23 +32,22 @@ class Model:
     """The allocation model (see the module's docstring); ``route`` is cached per
     (vehicle, task set)."""
 
-    starts: np.ndarray  # (K, 2)
+    start_to: np.ndarray  # (K, T) metres
     speeds: np.ndarray  # (K,)
-    entry: np.ndarray  # (T, 2)
-    exit: np.ndarray  # (T, 2)
+    exit_to: np.ndarray  # (T, T) metres
     inner: np.ndarray  # (T,) metres
     hold: np.ndarray  # (T,) seconds
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
     def shape(self) -> tuple[int, int]:
-        return len(self.starts), len(self.entry)
+        return self.start_to.shape
 
     def route(self, k: int, tasks: frozenset[int]) -> tuple[float, tuple[int, ...]]:
         """Return vehicle ``k``'s time (s) for ``tasks`` in their best order, and the order.
 
-        >>> m = Model(np.zeros((1, 2)), np.ones(1), np.array([[1., 0], [3, 0]]),
-        ...           np.array([[2., 0], [4, 0]]), np.ones(2), np.zeros(2))
+        >>> m = Model(np.array([[1., 3]]), np.ones(1), np.array([[3., 1], [1, 3]]),
+        ...           np.ones(2), np.zeros(2))
         >>> m.route(0, frozenset({0, 1}))
         (4.0, (0, 1))
         """
@@ -64,8 +64,8 @@ class Model:
 def _legs(m: Model, k: int, tasks: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Seconds from the start to each task, between tasks (exit -> entry), and within each."""
     v = float(m.speeds[k])
-    first = np.hypot(*(m.entry[tasks] - m.starts[k]).T) / v
-    between = np.hypot(*(m.entry[tasks][None, :, :] - m.exit[tasks][:, None, :]).T).T / v
+    first = m.start_to[k, tasks] / v
+    between = m.exit_to[np.ix_(tasks, tasks)] / v
     own = m.inner[tasks] / v + m.hold[tasks]
     return first, between, own
 
@@ -141,37 +141,42 @@ def _greedy(m: Model) -> list[set[int]]:
 
 def local_search(m: Model, rounds: int = 200) -> tuple[list[frozenset[int]], float, float]:
     """Return an allocation of the model (a task set per vehicle), its makespan and total:
-    greedy, then moves and swaps off the latest vehicle while the (makespan, total) key
-    falls."""
+    greedy, then the best move or swap between any two vehicles while the (makespan, total)
+    key falls."""
     sets = [frozenset(s) for s in _greedy(m)]
     key = _key(m.times(sets))
     for _ in range(rounds):
-        times = m.times(sets)
-        worst = max(range(len(sets)), key=lambda k: times[k])
         best = None
-        for j, other in itertools.product(sorted(sets[worst]), range(len(sets))):
-            if other == worst:
-                continue
-            moves = [(sets[worst] - {j}, sets[other] | {j})]
-            moves += [(sets[worst] - {j} | {i}, sets[other] - {i} | {j}) for i in sets[other]]
-            for a, b in moves:
-                trial = list(sets)
-                trial[worst], trial[other] = frozenset(a), frozenset(b)
-                trial_key = _key(m.times(trial))
-                if trial_key < key and (best is None or trial_key < best[0]):
-                    best = (trial_key, trial)
+        for worst, other in itertools.permutations(range(len(sets)), 2):
+            best = _best_exchange(m, sets, worst, other, key, best)
         if best is None:
             break
         key, sets = best
     return sets, key[0], key[1]
 
 
+def _best_exchange(m: Model, sets: list[frozenset[int]], worst: int, other: int, key,
+                   best):
+    """The best of ``best`` and every move of a task from ``worst`` to ``other`` or swap
+    between them whose key is below ``key``."""
+    for j in sorted(sets[worst]):
+        moves = [(sets[worst] - {j}, sets[other] | {j})]
+        moves += [(sets[worst] - {j} | {i}, sets[other] - {i} | {j}) for i in sets[other]]
+        for a, b in moves:
+            trial = list(sets)
+            trial[worst], trial[other] = frozenset(a), frozenset(b)
+            trial_key = _key(m.times(trial))
+            if trial_key < key and (best is None or trial_key < best[0]):
+                best = (trial_key, trial)
+    return best
+
+
 def lower_bound(m: Model) -> float:
     """Return a makespan no allocation of the model beats: the largest single task's best
     vehicle time, and the tasks' cheapest entries shared evenly by the vehicles.
 
-    >>> m = Model(np.zeros((2, 2)), np.ones(2), np.array([[1., 0], [3, 0]]),
-    ...           np.array([[2., 0], [4, 0]]), np.ones(2), np.zeros(2))
+    >>> m = Model(np.array([[1., 3], [1, 3]]), np.ones(2), np.array([[3., 1], [1, 3]]),
+    ...           np.ones(2), np.zeros(2))
     >>> lower_bound(m)
     4.0
     """
@@ -181,12 +186,11 @@ def lower_bound(m: Model) -> float:
     fastest = float(m.speeds.max())
     alone = max(min(m.route(k, frozenset({j}))[0] for k in range(k_count))
                 for j in range(t_count))
-    sources = np.concatenate([m.starts, m.exit])
     work = 0.0
     for j in range(t_count):
-        d = np.hypot(*(sources - m.entry[j]).T)
-        d[k_count + j] = np.inf  # a task is not entered from its own exit
-        work += (float(d.min()) + m.inner[j]) / fastest + m.hold[j]
+        others = np.delete(m.exit_to[:, j], j)  # a task is not entered from its own exit
+        d = min(float(m.start_to[:, j].min()), float(others.min(initial=np.inf)))
+        work += (d + m.inner[j]) / fastest + m.hold[j]
     return max(alone, work / k_count)
 
 
