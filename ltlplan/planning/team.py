@@ -213,8 +213,11 @@ class _Planner:
         return self.planned(k, tasks)[1]
 
     def cost(self, k: int, tasks: frozenset[int]) -> tuple[float, float]:
-        r = self.result(k, tasks)
-        return (r.given_up_weight, _plan_time(r))
+        """(weight given up, seconds flown): the waypoints' flight, as the timed path."""
+        mws, r = self.planned(k, tasks)
+        if math.isinf(_plan_time(r)):
+            return (r.given_up_weight, math.inf)
+        return (r.given_up_weight, timed_path("", mws, r).finish)
 
 
 def _hover_at(ws: Workspace, result: PlanResult) -> dict[int, float]:
