@@ -381,19 +381,33 @@ def _exact(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], floa
     return sets, key[1]  # the optimum before any delay
 
 
-def _task_points(ws: Workspace, j: int, result: PlanResult) -> tuple:
-    """Where the plan of task ``j`` alone enters and leaves the task's regions, the metres
-    between, and its hovers."""
+def _window(ws: Workspace, formula: str, pts: list) -> tuple[int, int]:
+    """The shortest stretch ``pts[a..b]`` of a path whose flight, staying at ``pts[b]``
+    after it, satisfies ``formula`` (latest ``a``, then earliest ``b``; the whole path when
+    no stretch does, as for a recurrent task): where the task is done, not where the path
+    first crosses its regions (a path may cross a corridor backwards on its way)."""
     from ltlplan.interfaces import spot as spot_tool
+    from ltlplan.paths.verify import lasso_letters
 
-    aps = set(spot_tool.formula_aps(spot_tool.parse_formula(ws.tasks[j][1]))) - {
-        o.name for o in ws.obstacles} - {"obs"}
+    f = spot_tool.parse_formula(formula)
+
+    def holds(a: int, b: int) -> bool:
+        prefix, cycle = lasso_letters(ws, pts[a], pts[a + 1:b], [pts[b]])
+        return spot_tool.lasso_word_accepted(f, prefix, cycle, ws.aps)
+
+    last = len(pts) - 1
+    a = next((a for a in range(last, -1, -1) if holds(a, last)), None)
+    if a is None:
+        return 0, last
+    return a, next(b for b in range(a, last + 1) if holds(a, b))
+
+
+def _task_points(ws: Workspace, j: int, result: PlanResult) -> tuple:
+    """Where the plan of task ``j`` alone starts and ends doing it (:func:`_window`), the
+    metres between, and its hovers."""
     path = LassoPath.of(result.waypoints, result.workspace.start[:2])
     pts = path.vertices()
-    labels = [set()] + [set(w.labels) for w in result.waypoints]
-    labels += [labels[1 + len(path.prefix)]] if path.recurs else []
-    hit = [k for k, lab in enumerate(labels[:len(pts)]) if lab & aps] or [len(pts) - 1]
-    a, b = hit[0], hit[-1]
+    a, b = _window(result.workspace, ws.tasks[j][1], pts)
     inner = sum(math.dist(p, q) for p, q in itertools.pairwise(pts[a:b + 1]))
     hold = sum(_hover_at(result.workspace, result).values())
     return pts[a], pts[b], inner, hold
@@ -409,47 +423,78 @@ def _nearest_member(ws: Workspace, j: int) -> int:
     return int(np.argmin([math.dist(c, m.start[:2]) for m in ws.vehicles]))
 
 
-def _grid_metres(ws: Workspace, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """Metres (sources x targets) of the shortest 8-connected ways between the points on a
-    grid of the site (twice its resolution), round every obstacle's safety radius: the
-    model's legs (a straight leg would cross a conductor)."""
+def _grid_graph(ws: Workspace):
+    """The 8-connected grid (twice the site's resolution) of the model's legs: a cell is
+    blocked within ``0.75 res`` of an obstacle's safety zone and a diagonal step needs both
+    corner cells free, so that no step slips through a thin zone (a conductor's). Returns
+    the CSR graph, the cell centres (N, 2), the free mask and the cell of points."""
     import shapely
     from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra
 
     xmin, ymin, xmax, ymax = ws.bounds
     res = 2 * ws.resolution
     nx, ny = max(1, round((xmax - xmin) / res)), max(1, round((ymax - ymin) / res))
     xs, ys = xmin + (np.arange(nx) + 0.5) * res, ymin + (np.arange(ny) + 0.5) * res
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
-    zones = [o.geometry.buffer(o.safety_radius) for o in ws.obstacles]
+    zones = [o.geometry.buffer(o.safety_radius + 0.75 * res) for o in ws.obstacles]
     blocked = (shapely.contains_xy(shapely.union_all(zones), gx, gy) if zones
                else np.zeros(gx.shape, dtype=bool))
+    free = ~blocked
     idx = np.arange(nx * ny).reshape(nx, ny)
     rows, cols, w = [], [], []
     for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
-        a = idx[max(0, -dx):nx - max(0, dx), max(0, -dy):ny - max(0, dy)]
-        b = idx[max(0, dx):nx - max(0, -dx) or None, max(0, dy):ny - max(0, -dy) or None]
-        a, b = a.ravel(), b.ravel()
-        ok = ~blocked.ravel()[a] & ~blocked.ravel()[b]
-        rows += [a[ok], b[ok]]
-        cols += [b[ok], a[ok]]
-        w += [np.full(2 * ok.sum() // 2, res * math.hypot(dx, dy))] * 2
+        sx = slice(0, nx - dx)
+        sy = slice(max(0, -dy), ny - max(0, dy))
+        tx, ty = slice(dx, nx), slice(max(0, dy), ny - max(0, -dy) or None)
+        ok = free[sx, sy] & free[tx, ty]
+        if dx and dy:  # both corner cells free
+            ok &= free[tx, sy] & free[sx, ty]
+        a, b = idx[sx, sy][ok], idx[tx, ty][ok]
+        rows += [a, b]
+        cols += [b, a]
+        w += [np.full(2 * a.size, res * math.hypot(dx, dy))]
     graph = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
                        shape=(nx * ny, nx * ny)).tocsr()
+    centres = np.stack([gx.ravel(), gy.ravel()], axis=1)
 
     def cell(p: np.ndarray) -> np.ndarray:
         i = np.clip(((p[:, 0] - xmin) / res).astype(int), 0, nx - 1)
         j = np.clip(((p[:, 1] - ymin) / res).astype(int), 0, ny - 1)
         return idx[i, j]
 
-    src, dst = cell(sources), cell(targets)
-    dist = dijkstra(graph, indices=np.unique(src))
-    row = {c: k for k, c in enumerate(np.unique(src))}
-    out = dist[[row[c] for c in src]][:, dst]
-    # a point in a blocked cell (a start beside a tower): fall back on the straight leg
+    return graph, centres, free.ravel(), cell
+
+
+def _grid_metres(ws: Workspace, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Metres (sources x targets) of the shortest ways between the points on the grid of
+    :func:`_grid_graph` round every obstacle's safety zone (one multi-source Dijkstra): the
+    model's legs (a straight leg would cross a conductor). A point in a blocked cell (a
+    start beside a tower) joins the grid at its nearest free cell, the straight way there
+    added."""
+    from scipy.sparse.csgraph import dijkstra
+    from scipy.spatial import cKDTree
+
+    graph, centres, free, cell = _grid_graph(ws)
+    tree = cKDTree(centres[free])
+    free_ids = np.flatnonzero(free)
+
+    def snap(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c = cell(p)
+        off = np.zeros(len(p))
+        bad = ~free[c]
+        if bad.any():
+            d, i = tree.query(p[bad])
+            c[bad], off[bad] = free_ids[i], d
+        return c, off
+
+    src, s_off = snap(sources)
+    dst, d_off = snap(targets)
+    uniq = np.unique(src)
+    dist = dijkstra(graph, indices=uniq)
+    row = {c: k for k, c in enumerate(uniq)}
+    out = dist[[row[c] for c in src]][:, dst] + s_off[:, None] + d_off[None, :]
     straight = np.hypot(*(sources[:, None, :] - targets[None, :, :]).transpose(2, 0, 1))
-    return np.where(np.isfinite(out), np.maximum(out, straight), straight)
+    return np.where(np.isfinite(out), np.maximum(out, straight), np.inf)
 
 
 def _scalable(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], float]:
