@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from ltlplan.planning import plan
-from ltlplan.planning.team import plan_team
+from ltlplan.planning.team import DELAY_TOL, _delays, _least_delay, min_separation, plan_team
 from ltlplan.workspace import workspace_from_dict
 
 BASE = {"bounds": {"x": [0, 12], "y": [0, 8]}, "grid": {"resolution": 1}}
@@ -111,7 +111,26 @@ def test_separation_holds_when_sampled_densely():
     sampled, _ = _sampled(team)
     assert sampled >= 2.0 - 1e-6
     assert team.min_separation["distance"] == pytest.approx(sampled, abs=1e-3)
-    assert any(m.delay > 0 for m in team.members)
+    # the separated plan is no faster than the free one, and no slower than the free
+    # allocation delayed (the search weighs delays against other allocations)
+    assert team.makespan >= free.makespan - 1e-9
+    paths = [m.timed for m in free.members]
+    delays = _delays(paths, 2.0, max(m.workspace.vehicle.v_cruise for m in free.members))
+    assert any(d > 0 for d in delays)
+    assert team.makespan <= max(p.finish + d for p, d in zip(paths, delays)) + 1e-9
+
+
+def test_start_delay_is_the_least_clear_one():
+    free = plan_team(workspace_from_dict({k: v for k, v in _head_on(2.0).items()
+                                          if k != "team"}))
+    paths = [m.timed for m in free.members]
+    extra = _least_delay(paths, 1, 2.0, step=0.5, limit=100.0)
+    assert extra is not None
+    sep = min_separation([paths[0], paths[1].delayed(extra)])["distance"]
+    assert sep >= 2.0
+    # brute force: no delay on a fine grid below it (less the tolerance) is clear
+    for d in np.arange(0.0, extra - DELAY_TOL, 0.01):
+        assert min_separation([paths[0], paths[1].delayed(d)])["distance"] < 2.0
 
 
 def _cli(*args, cwd):

@@ -21,7 +21,7 @@ import numpy as np
 from ltlplan.exceptions import InputError, LtlplanError
 from ltlplan.paths.lasso import LassoPath
 from ltlplan.planning.result import INFEASIBLE, PlanResult
-from ltlplan.synth.team import Model, enumerate_allocations, local_search, lower_bound
+from ltlplan.synth.team import Model, local_search, lower_bound, rank_allocations
 from ltlplan.workspace import TeamMember, Workspace
 
 __all__ = ["MemberPlan", "TeamInfeasible", "TeamPlan", "TimedPath", "min_separation",
@@ -209,6 +209,18 @@ class _Planner:
             self.cache[key] = (mws, self._plan(mws, **self.kwargs))
         return self.cache[key]
 
+    def alone(self, k: int, j: int) -> PlanResult:
+        """The plan of task ``j`` alone for vehicle ``k``: on the task's own cropped site
+        when one plans (:func:`_cropped`), else on the whole site."""
+        for small in _cropped(self.ws, self.workspace(k, frozenset({j})), j):
+            try:
+                r = self._plan(small, **self.kwargs)
+            except LtlplanError:
+                continue
+            if r.lasso is not None and r.feasible:
+                return r
+        return self.result(k, frozenset({j}))
+
     def result(self, k: int, tasks: frozenset[int]) -> PlanResult:
         return self.planned(k, tasks)[1]
 
@@ -340,12 +352,39 @@ def _conflicts(paths: list[TimedPath], separation: float, who: int | None = None
     return sorted(out, key=lambda c: c[3])
 
 
+#: Start delays are found to this many seconds (then rounded up to a clear one).
+DELAY_TOL = 0.01
+
+
+def _least_delay(current: list[TimedPath], who: int, separation: float, step: float,
+                 limit: float) -> float | None:
+    """The least extra start delay (s) of vehicle ``who`` clearing it of every other: the
+    first clear one in steps of ``step``, then bisected against the conflicting one before
+    it down to :data:`DELAY_TOL` (the delay returned is always a clear one); None up to
+    ``limit``."""
+    def clear(extra: float) -> bool:
+        trial = list(current)
+        trial[who] = current[who].delayed(extra)
+        return not _conflicts(trial, separation, who)
+
+    lo, hi = 0.0, step
+    while not clear(hi):
+        lo, hi = hi, hi + step
+        if hi > limit:
+            return None
+    while hi - lo > DELAY_TOL:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if clear(mid) else (mid, hi)
+    return hi
+
+
 def _delays(paths: list[TimedPath], separation: float, speed: float) -> list[float]:
-    """The start delays that keep every pair ``separation`` apart: the earliest conflict's
-    pair, the smaller delay of either that clears it of every other vehicle, until none is
-    left (steps of the separation's flying time). Raises :class:`TeamInfeasible`."""
+    """The start delays that keep every pair ``separation`` apart: for the earliest
+    conflict's pair, the least delay of either (:func:`_least_delay`) that clears it of
+    every other vehicle, the one finishing the team sooner, until none is left. Raises
+    :class:`TeamInfeasible`."""
     delays = [0.0] * len(paths)
-    step = separation / speed
+    step = separation / (2 * speed)
     limit = 2 * horizon_of(paths) + step
     for _ in range(4 * len(paths) ** 2):
         current = [p.delayed(d) for p, d in zip(paths, delays, strict=True)]
@@ -355,17 +394,13 @@ def _delays(paths: list[TimedPath], separation: float, speed: float) -> list[flo
         i, j, d, t = found[0]
         best = None
         for who in (i, j):
-            extra = step
-            while extra <= limit:
-                trial = list(current)
-                trial[who] = current[who].delayed(extra)
-                if not _conflicts(trial, separation, who):
-                    break
-                extra += step
-            if extra <= limit:
-                finish = max(p.finish for p in trial)
-                if best is None or (finish, extra) < best[:2]:
-                    best = (finish, extra, who)
+            extra = _least_delay(current, who, separation, step, limit)
+            if extra is None:
+                continue
+            finish = max(p.finish + (extra if k == who else 0.0)
+                         for k, p in enumerate(current))
+            if best is None or (finish, extra) < best[:2]:
+                best = (finish, extra, who)
         if best is None:
             raise TeamInfeasible(
                 f"'{paths[i].name}' and '{paths[j].name}' come {d:.3g} m apart at "
@@ -375,10 +410,16 @@ def _delays(paths: list[TimedPath], separation: float, speed: float) -> list[flo
     raise TeamInfeasible("no start delays found that keep every pair team.separation apart")
 
 
-def _exact(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], float]:
-    assign, key = enumerate_allocations(len(ws.vehicles), len(ws.tasks), planner.cost)
-    sets = [frozenset(j for j, a in enumerate(assign) if a == k) for k in range(len(ws.vehicles))]
-    return sets, key[1]  # the optimum before any delay
+#: Allocations tried after the best when start delays lengthen it (exact, scalable).
+CANDIDATES = {"exact": 24, "scalable": 3}
+
+
+def _exact(ws: Workspace, planner: _Planner) -> tuple[list, float]:
+    """Every assignment's sets, best key first (see :func:`plan_team`), and the bound."""
+    ranked = rank_allocations(len(ws.vehicles), len(ws.tasks), planner.cost)
+    out = [(key, [frozenset(j for j, a in enumerate(assign) if a == k)
+                  for k in range(len(ws.vehicles))]) for key, assign in ranked]
+    return out, out[0][0][1]  # the optimum before any delay
 
 
 def _window(ws: Workspace, formula: str, pts: list) -> tuple[int, int]:
@@ -390,10 +431,17 @@ def _window(ws: Workspace, formula: str, pts: list) -> tuple[int, int]:
     from ltlplan.paths.verify import lasso_letters
 
     f = spot_tool.parse_formula(formula)
+    legs = [lasso_letters(ws, p, [], [q]) for p, q in itertools.pairwise(pts)]
+    at = [lasso_letters(ws, pts[0], [], [pts[0]])[1][0]] + [c[0] for _, c in legs]
 
     def holds(a: int, b: int) -> bool:
-        prefix, cycle = lasso_letters(ws, pts[a], pts[a + 1:b], [pts[b]])
-        return spot_tool.lasso_word_accepted(f, prefix, cycle, ws.aps)
+        word: list = []
+        for letter in (x for pre, _ in legs[a:b] for x in pre):
+            if not word or word[-1] != letter:
+                word.append(letter)
+        if word and word[-1] == at[b]:
+            word.pop()
+        return spot_tool.lasso_word_accepted(f, word, [at[b]], ws.aps)
 
     last = len(pts) - 1
     a = next((a for a in range(last, -1, -1) if holds(a, last)), None)
@@ -411,6 +459,40 @@ def _task_points(ws: Workspace, j: int, result: PlanResult) -> tuple:
     inner = sum(math.dist(p, q) for p, q in itertools.pairwise(pts[a:b + 1]))
     hold = sum(_hover_at(result.workspace, result).values())
     return pts[a], pts[b], inner, hold
+
+
+def _cropped(ws: Workspace, mws: Workspace, j: int) -> list[Workspace]:
+    """``mws`` (task ``j`` alone) cropped to its regions' box and a margin, from each
+    free start to try (the nearest vehicle's start brought into the box, then each region's
+    centre): a small grid, so each task's own plan is cheap (none when the task names no
+    region)."""
+    import shapely
+    from shapely.ops import nearest_points
+
+    from ltlplan.interfaces import spot as spot_tool
+
+    names = set(spot_tool.formula_aps(spot_tool.parse_formula(ws.tasks[j][1])))
+    shapes = [r.shape.geometry for r in ws.regions if r.name in names]
+    if not shapes:
+        return []
+    margin = max(10.0, 8 * ws.resolution,
+                 *(2 * o.safety_radius for o in ws.obstacles if not o.is_line))
+    x0, y0, x1, y1 = shapely.union_all(shapes).bounds
+    bx0, by0, bx1, by1 = ws.bounds
+    box = (max(bx0, x0 - margin), max(by0, y0 - margin), min(bx1, x1 + margin),
+           min(by1, y1 + margin))
+    inner = shapely.box(*box).buffer(-margin / 2)
+    tries = [shapely.Point(mws.start[:2])] + [s.centroid for s in shapes]
+    zones = shapely.union_all([o.geometry.buffer(o.safety_radius + 2 * ws.resolution)
+                               for o in ws.obstacles]) if ws.obstacles else None
+    out = []
+    for p in tries:
+        if not inner.is_empty and not inner.contains(p):
+            p = nearest_points(inner, p)[0]
+        if zones is not None and zones.contains(p):
+            continue
+        out.append(replace(mws, bounds=box, start=(p.x, p.y, mws.start[2])))
+    return out
 
 
 def _nearest_member(ws: Workspace, j: int) -> int:
@@ -497,12 +579,13 @@ def _grid_metres(ws: Workspace, sources: np.ndarray, targets: np.ndarray) -> np.
     return np.where(np.isfinite(out), np.maximum(out, straight), np.inf)
 
 
-def _scalable(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], float]:
-    """The model's allocation (each task planned alone once) and its lower bound."""
+def _scalable(ws: Workspace, planner: _Planner) -> tuple[list, float]:
+    """The model's allocations (each task planned alone once), best key first: the local
+    search's and the others it visited; and the model's lower bound."""
     rows = []
     for j in range(len(ws.tasks)):
         k = _nearest_member(ws, j)
-        r = planner.result(k, frozenset({j}))
+        r = planner.alone(k, j)
         if r.lasso is None:
             name, _, weight = ws.tasks[j]
             if weight is None:
@@ -519,10 +602,13 @@ def _scalable(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], f
                   np.array([m.vehicle.v_cruise for m in ws.vehicles], dtype=float),
                   metres[len(starts):], np.array([r[2] for r in rows], dtype=float),
                   np.array([r[3] for r in rows], dtype=float))
-    sets, _, _ = local_search(model)
-    for k, tasks in enumerate(sets):
-        planner.orders[(k, tasks)] = model.route(k, tasks)[1]
-    return sets, lower_bound(model)
+    seen: dict = {}
+    local_search(model, seen=seen)
+    ranked = sorted(((0.0, *key), list(sets)) for sets, key in seen.items())
+    for _, sets in ranked[:CANDIDATES["scalable"]]:
+        for k, tasks in enumerate(sets):
+            planner.orders[(k, tasks)] = model.route(k, tasks)[1]
+    return ranked, lower_bound(model)
 
 
 def _method(ws: Workspace, method: str) -> str:
@@ -547,7 +633,28 @@ def plan_team(ws: Workspace, *, method: str = "auto", home: bool = True,
         raise InputError(f"{ws.path}: spec: a team needs spec: {{hard, tasks}}")
     chosen = _method(ws, method)
     planner = _Planner(ws, plan_kwargs)
-    sets, bound = (_exact if chosen == "exact" else _scalable)(ws, planner)
+    ranked, bound = (_exact if chosen == "exact" else _scalable)(ws, planner)
+    best, failure = None, None
+    for key, sets in ranked[:CANDIDATES[chosen]]:
+        # delays only lengthen a plan: an allocation no faster before them cannot win
+        if best is not None and key[:2] >= (best[0][0], best[0][1]):
+            break
+        try:
+            team = _separated(ws, _members(ws, planner, sets, home), bound, chosen)
+        except TeamInfeasible as err:
+            failure = failure or err
+            continue
+        weight = sum(m.result.given_up_weight for m in team.members)
+        mine = (weight, team.makespan, team.total_time)
+        if best is None or mine < best[0]:
+            best = (mine, team)
+    if best is None:
+        raise failure
+    return best[1]
+
+
+def _members(ws: Workspace, planner: _Planner, sets, home: bool) -> list[MemberPlan]:
+    """Each vehicle's plan of its task set, undelayed. Raises :class:`TeamInfeasible`."""
     members = []
     for k, (member, tasks) in enumerate(zip(ws.vehicles, sets, strict=True)):
         r = planner.result(k, tasks)
@@ -558,7 +665,7 @@ def plan_team(ws: Workspace, *, method: str = "auto", home: bool = True,
         mws = planner.planned(k, tasks)[0]
         members.append(MemberPlan(member.name, names, mws, r, 0.0,
                                   timed_path(member.name, mws, r, home=home)))
-    return _separated(ws, members, bound, chosen)
+    return members
 
 
 def _separated(ws: Workspace, members: list[MemberPlan], bound: float, method: str) -> TeamPlan:

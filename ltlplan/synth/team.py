@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["DP_LIMIT", "Model", "enumerate_allocations", "local_search", "lower_bound"]
+__all__ = ["DP_LIMIT", "Model", "enumerate_allocations", "local_search", "lower_bound",
+           "rank_allocations"]
 
 #: Sets of at most this many tasks are ordered exactly (2^n n^2 steps).
 DP_LIMIT = 10
@@ -125,6 +126,13 @@ def _key(times: list[float]) -> tuple[float, float]:
     return (max(times, default=0.0), sum(times))
 
 
+def _leximax(times: list[float]) -> tuple[tuple[float, ...], float]:
+    """The search's key: the times from the latest down, then their sum. It orders as the
+    makespan does, and among equal makespans it prefers a lighter second latest vehicle,
+    so that the search leaves a plateau where two vehicles tie for the latest."""
+    return tuple(round(t, 9) for t in sorted(times, reverse=True)), sum(times)
+
+
 def _greedy(m: Model) -> list[set[int]]:
     """Each task, farthest-first, to the vehicle whose makespan it raises least."""
     k_count, t_count = m.shape
@@ -139,24 +147,29 @@ def _greedy(m: Model) -> list[set[int]]:
     return sets
 
 
-def local_search(m: Model, rounds: int = 200) -> tuple[list[frozenset[int]], float, float]:
+def local_search(m: Model, rounds: int = 200, seen: dict | None = None
+                 ) -> tuple[list[frozenset[int]], float, float]:
     """Return an allocation of the model (a task set per vehicle), its makespan and total:
-    greedy, then the best move or swap between any two vehicles while the (makespan, total)
-    key falls."""
+    greedy, then the best move or swap between any two vehicles while the key of
+    :func:`_leximax` falls. ``seen`` collects every allocation visited (a tuple of sets)
+    with its (makespan, total): the runners-up a caller may try."""
     sets = [frozenset(s) for s in _greedy(m)]
-    key = _key(m.times(sets))
+    key = _leximax(m.times(sets))
+    if seen is not None:
+        seen[tuple(sets)] = _key(m.times(sets))
     for _ in range(rounds):
         best = None
         for worst, other in itertools.permutations(range(len(sets)), 2):
-            best = _best_exchange(m, sets, worst, other, key, best)
+            best = _best_exchange(m, sets, worst, other, key, best, seen)
         if best is None:
             break
         key, sets = best
-    return sets, key[0], key[1]
+    makespan, total = _key(m.times(sets))
+    return sets, makespan, total
 
 
 def _best_exchange(m: Model, sets: list[frozenset[int]], worst: int, other: int, key,
-                   best):
+                   best, seen: dict | None = None):
     """The best of ``best`` and every move of a task from ``worst`` to ``other`` or swap
     between them whose key is below ``key``."""
     for j in sorted(sets[worst]):
@@ -165,7 +178,10 @@ def _best_exchange(m: Model, sets: list[frozenset[int]], worst: int, other: int,
         for a, b in moves:
             trial = list(sets)
             trial[worst], trial[other] = frozenset(a), frozenset(b)
-            trial_key = _key(m.times(trial))
+            times = m.times(trial)
+            trial_key = _leximax(times)
+            if seen is not None:
+                seen[tuple(trial)] = _key(times)
             if trial_key < key and (best is None or trial_key < best[0]):
                 best = (trial_key, trial)
     return best
@@ -194,22 +210,33 @@ def lower_bound(m: Model) -> float:
     return max(alone, work / k_count)
 
 
-def enumerate_allocations(k_count: int, t_count: int,
-                          cost: Callable[[int, frozenset[int]], tuple[float, ...]]
-                          ) -> tuple[tuple[int, ...], tuple[float, ...]]:
-    """Return the assignment (a vehicle per task) minimising the key of all ``k_count **
-    t_count`` assignments, and the key: the given-up weight, the makespan, then the total
-    time, from ``cost(k, tasks) -> (given_up_weight, seconds)`` (cached by the caller).
+def rank_allocations(k_count: int, t_count: int,
+                     cost: Callable[[int, frozenset[int]], tuple[float, ...]]
+                     ) -> list[tuple[tuple[float, ...], tuple[int, ...]]]:
+    """Return every one of the ``k_count ** t_count`` assignments (a vehicle per task) with
+    its key, best first: the given-up weight, the makespan, then the total time, from
+    ``cost(k, tasks) -> (given_up_weight, seconds)`` (cached by the caller).
 
-    >>> enumerate_allocations(2, 2, lambda k, s: (0.0, float(len(s))))
-    ((0, 1), (0.0, 1.0, 2.0))
+    >>> rank_allocations(2, 1, lambda k, s: (0.0, len(s) * (1.0 + k)))
+    [((0.0, 1.0, 1.0), (0,)), ((0.0, 2.0, 2.0), (1,))]
     """
-    best: tuple[tuple[int, ...], tuple[float, ...]] | None = None
+    out = []
     for assign in itertools.product(range(k_count), repeat=t_count):
         parts = [cost(k, frozenset(j for j, a in enumerate(assign) if a == k))
                  for k in range(k_count)]
         key = (sum(p[0] for p in parts), max(p[1] for p in parts), sum(p[1] for p in parts))
-        if best is None or key < best[1]:
-            best = (assign, key)
-    assert best is not None
-    return best
+        out.append((key, assign))
+    return sorted(out)
+
+
+def enumerate_allocations(k_count: int, t_count: int,
+                          cost: Callable[[int, frozenset[int]], tuple[float, ...]]
+                          ) -> tuple[tuple[int, ...], tuple[float, ...]]:
+    """Return the assignment (a vehicle per task) minimising the key of all ``k_count **
+    t_count`` assignments (:func:`rank_allocations`), and the key.
+
+    >>> enumerate_allocations(2, 2, lambda k, s: (0.0, float(len(s))))
+    ((0, 1), (0.0, 1.0, 2.0))
+    """
+    key, assign = rank_allocations(k_count, t_count, cost)[0]
+    return assign, key
