@@ -346,6 +346,9 @@ def check(workspace, spec_file, formula, soft, noise_scale, max_memory, as_json)
     from ltlplan.workspace import load_workspace
 
     ws = load_workspace(workspace)
+    if ws.vehicles:  # issue 24: can the team do every task?
+        _check_team(ws, workspace, formula or spec_file or soft, noise_scale, max_memory,
+                    as_json)
     with _stages(ws, "checking") as progress:
         result = run_check(ws, formula=formula, spec_file=spec_file, max_memory=max_memory,
                            progress=progress, noise_scale=noise_scale, soft=soft)
@@ -364,6 +367,27 @@ def check(workspace, spec_file, formula, soft, noise_scale, max_memory, as_json)
         ])
         _soft_table(result.soft)
     sys.exit(_exit_code(result.classification))
+
+
+def _check_team(ws, workspace, replaced, noise_scale, max_memory, as_json) -> None:
+    """``check`` on a team site (issue 24): which vehicle can do which task; exit 1 naming
+    a task no vehicle can do."""
+    from ltlplan.planning.team import check_team
+
+    if replaced:
+        raise InputError(f"{ws.path}: spec.tasks: a team's missions are its tasks; "
+                         "--formula, --spec and --soft do not apply")
+    with _stages(ws, "checking the team") as progress:
+        found = check_team(ws, progress=progress, noise_scale=noise_scale,
+                           max_memory=max_memory)
+    if as_json:
+        _print_json({"schema": "ltlplan.team-check/1", **found})
+    else:
+        _summary(f"ltlplan check {workspace}", [
+            ("classification", found["classification"]), ("reason", found["reason"]),
+            *[(v["name"], f"{v['classification']}: {', '.join(v['tasks']) or 'no task'}")
+              for v in found["vehicles"]]])
+    sys.exit(_exit_code(found["classification"]))
 
 
 def _check_plan_outputs(ws, output, fmt, dot_file, plot_file, map_file=None):

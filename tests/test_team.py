@@ -188,3 +188,97 @@ def test_tasks_on_a_single_drone_site_are_its_mission():
     ws = workspace_from_dict(doc)
     assert ws.vehicles == () and "F g" in ws.spec
     assert math.isclose(plan(ws).cost, plan(ws, formula="G !obs & F g").cost)
+
+
+def _sortie_site() -> dict:
+    """One battery vehicle that needs two sorties for both photos (and a slow one)."""
+    return {"bounds": {"x": [0, 6], "y": [0, 2]}, "grid": {"resolution": 1, "connectivity": 4},
+            "regions": [{"name": "pad", "rect": {"min": [0, 0], "max": [1, 1]}},
+                        {"name": "a", "rect": {"min": [5, 0], "max": [6, 1]}},
+                        {"name": "b", "rect": {"min": [5, 1], "max": [6, 2]}}],
+            "actions": [{"name": "photo_a", "at": "a", "hover": 2},
+                        {"name": "photo_b", "at": "b", "hover": 3}],
+            "stations": [{"region": "pad", "swap_time": 1}],
+            "vehicle": {"v_max": 2, "v_cruise": 1, "power": [[0, 360], [2, 360]]},
+            "vehicles": [{"name": "v", "start": {"x": 0.5, "y": 0.5},
+                          "vehicle": {"battery": {"energy_wh": 2.0, "reserve": 0.2}}},
+                         {"name": "w", "start": {"x": 1.5, "y": 1.5},
+                          "vehicle": {"v_max": 0.06, "v_cruise": 0.05}}],
+            "spec": {"hard": "G !obs", "tasks": [{"name": "ta", "formula": "F photo_a"},
+                                                 {"name": "tb", "formula": "F photo_b"}]}}
+
+
+def test_sorties_are_timed_with_their_hovers_and_swaps():
+    team = plan_team(workspace_from_dict(_sortie_site()), method="exact")
+    v = team.members[0]
+    sorties = v.result.sortie_plan
+    assert v.tasks == ("ta", "tb") and len(sorties) >= 2
+    # recomputed from the sorties: legs at v_cruise, each action's hover, a swap between
+    flown = sum(math.dist((p.x, p.y), (q.x, q.y)) for s in sorties
+                for p, q in itertools.pairwise(s.waypoints))
+    hovers = sum(a.hover for s in sorties for _, a in s.actions)
+    assert v.timed.finish - v.delay == pytest.approx(flown / 1.0 + hovers + len(sorties) - 1)
+    assert team.makespan == pytest.approx(v.timed.finish)
+    times = v.timed.waypoint_times()
+    end = len(sorties[0].waypoints) - 1  # the landing, then the next take-off there
+    assert times[end + 1] - times[end] == pytest.approx(1.0)
+    assert v.result.verified["mission"] == {"hard": True, "ta": True, "tb": True}
+
+
+def test_a_long_task_list_is_flown_in_order_and_checked_against_the_mission():
+    from ltlplan.interfaces.spot import lasso_word_accepted, parse_formula
+
+    doc = {**BASE,
+           "regions": [{"name": f"r{i}", "rect": {"min": [2 * i + 1, 1 + i % 2 * 4],
+                                                   "max": [2 * i + 2, 2 + i % 2 * 4]}}
+                       for i in range(5)],
+           "vehicles": [{"name": "solo", "start": {"x": 0.5, "y": 0.5}}],
+           "spec": {"hard": "G !obs", "tasks": [{"name": f"t{i}", "formula": f"F r{i}"}
+                                                for i in range(5)]}}
+    ws = workspace_from_dict(doc)
+    team = plan_team(ws)
+    (m,) = team.members
+    assert "& F(" in m.result.formula  # sequenced: F (p & F (...)), not the conjunction
+    mission = m.result.verified["mission"]
+    assert set(mission) == {"hard", "t0", "t1", "t2", "t3", "t4"} and all(mission.values())
+    # the same word against the whole conjunction as one automaton (small enough here)
+    whole = parse_formula("G !obs & " + " & ".join(f"F r{i}" for i in range(5)))
+    assert lasso_word_accepted(whole, *m.result.verification.letters, ws.aps)
+
+
+def _walled() -> dict:
+    """A wall splits the site: 'west' cannot reach the east half; 'caged' is inside an
+    obstacle, no vehicle can do it."""
+    return {**BASE,
+            "obstacles": [{"name": "wall", "polygon": [[5.5, 0], [6.5, 0], [6.5, 8], [5.5, 8]],
+                           "safety_buffer": 0.2},
+                          {"name": "rock", "center": [2.5, 6.5], "radius": 1.2, "safety_radius": 1.4}],
+            "regions": [{"name": "e", "rect": {"min": [9, 3], "max": [11, 5]}},
+                        {"name": "w", "rect": {"min": [1, 1], "max": [3, 3]}},
+                        {"name": "cage", "disc": {"center": [2.5, 6.5], "radius": 0.3}}],
+            "vehicles": [{"name": "west", "start": {"x": 0.5, "y": 4.0}},
+                         {"name": "east", "start": {"x": 11.5, "y": 0.5}}],
+            "spec": {"hard": "G !obs", "tasks": [{"name": "te", "formula": "F e"},
+                                                 {"name": "tw", "formula": "F w"},
+                                                 {"name": "tc", "formula": "F cage"}]}}
+
+
+def test_team_check_names_who_can_do_what_as_plan_does(tmp_path):
+    from ltlplan.planning.team import check_team
+
+    doc = _walled()
+    found = check_team(workspace_from_dict(doc))
+    for t in found["tasks"]:  # against plan() of every (vehicle, task), one by one
+        formula = {n: f for n, f in ((x["name"], x["formula"]) for x in doc["spec"]["tasks"])}
+        able = []
+        for v in doc["vehicles"]:
+            single = {k: val for k, val in doc.items() if k not in ("vehicles", "spec")}
+            r = plan(workspace_from_dict({**single, "start": v["start"]}),
+                     formula=f"G !obs & {formula[t['name']]}")
+            able += [v["name"]] if r.feasible and r.lasso is not None else []
+        assert t["vehicles"] == able
+    assert found["classification"] == "infeasible" and "tc" in found["reason"]
+    site = tmp_path / "team.yaml"
+    site.write_text(yaml.safe_dump(doc))
+    run = _cli("check", site, "--json", cwd=tmp_path)
+    assert run.returncode == 1 and json.loads(run.stdout)["classification"] == "infeasible"

@@ -33,7 +33,8 @@ def member_dict(m: MemberPlan, files: list[str] = ()) -> dict:
     waypoints = [{**w.to_dict(), "t": t} for w, t in zip(r.waypoints, times, strict=False)]
     return {"name": m.name, "tasks": list(m.tasks), "classification": r.classification,
             "formula": r.formula, "cost": r.cost, "time_s": m.time_s, "delay": m.delay,
-            "finish": m.timed.finish, "verified": r.verified, "soft": list(r.soft),
+            "finish": m.timed.finish, "home_s": float(m.timed.t[-1] - m.timed.finish),
+            "verified": r.verified, "soft": list(r.soft),
             "given_up_weight": r.given_up_weight, "waypoints": waypoints,
             "sorties": [s.to_dict() for s in r.sortie_plan], "files": list(files)}
 

@@ -24,8 +24,8 @@ from ltlplan.planning.result import INFEASIBLE, PlanResult
 from ltlplan.synth.team import Model, local_search, lower_bound, rank_allocations
 from ltlplan.workspace import TeamMember, Workspace
 
-__all__ = ["MemberPlan", "TeamInfeasible", "TeamPlan", "TimedPath", "min_separation",
-           "plan_team", "timed_path"]
+__all__ = ["MemberPlan", "TeamInfeasible", "TeamPlan", "TimedPath", "check_team",
+           "min_separation", "mission_word_accepted", "plan_team", "timed_path"]
 
 #: ``method="auto"`` enumerates when there are at most this many assignments.
 EXACT_LIMIT = 729
@@ -235,9 +235,17 @@ class _Planner:
 def _hover_at(ws: Workspace, result: PlanResult) -> dict[int, float]:
     """Seconds held at each waypoint index (the actions' hovers, sorties' swaps)."""
     if not result.sortie_plan:
-        names = {a.name: a.hover for a in ws.actions}
-        return {k: sum(names.get(lab, 0.0) for lab in w.labels)
-                for k, w in enumerate(result.waypoints) if set(w.labels) & set(names)}
+        # each action the formula asks for is held at the first waypoint in its region
+        # (its hover point: the run is simplified round it)
+        from ltlplan.interfaces import spot as spot_tool
+
+        asked = set(spot_tool.formula_aps(spot_tool.parse_formula(result.formula)))
+        out: dict[int, float] = {}
+        for a in ws.actions:
+            k = next((k for k, w in enumerate(result.waypoints) if a.at in w.labels), None)
+            if a.name in asked and k is not None and a.hover > 0:
+                out[k] = out.get(k, 0.0) + a.hover
+        return out
     out, base = {}, 0
     swaps = {s.region: s.swap_time for s in ws.stations}
     for s in result.sortie_plan:
@@ -653,6 +661,38 @@ def plan_team(ws: Workspace, *, method: str = "auto", home: bool = True,
     return best[1]
 
 
+def mission_word_accepted(ws: Workspace, tasks, prefix, cycle) -> dict[str, bool]:
+    """Return, for the lasso word ``prefix (cycle)^omega``, whether it satisfies the hard
+    formula ``ws.spec`` (key ``hard``) and each task (by name), by Spot, each formula on its
+    own: exact for their conjunction, the vehicle's mission, whose automaton would grow
+    as 2^n with n ``F`` tasks. ``ws`` is the team's site, ``tasks`` the names."""
+    from ltlplan.interfaces import spot as spot_tool
+
+    formulas = {"hard": ws.spec} | {n: f for n, f, _ in ws.tasks if n in tasks}
+    return {name: spot_tool.lasso_word_accepted(spot_tool.parse_formula(f), prefix, cycle,
+                                                ws.aps)
+            for name, f in formulas.items()}
+
+
+def _mission_checked(ws: Workspace, name: str, mws: Workspace, r: PlanResult,
+                     tasks: tuple[str, ...]) -> PlanResult:
+    """``r`` with ``verified["mission"]``: its path's word (the one its verification read)
+    against the vehicle's mission itself (:func:`mission_word_accepted`), not the sequenced
+    formula it was planned for.
+    A soft task given up is not asked for. Raises :class:`TeamInfeasible` when it fails."""
+    if r.verification is None or not r.verification.letters[1]:
+        return r
+    prefix, cycle = r.verification.letters  # the word the planner verified, actions in it
+    soft_kept = {n for n, _, w in ws.tasks if w is not None} & set(tasks)
+    kept = [n for n in tasks if n not in soft_kept
+            or any(s.get("name") == n and s.get("kept") for s in r.soft)]
+    ok = mission_word_accepted(ws, kept, prefix, cycle)
+    if not all(ok.values()):
+        bad = ", ".join(n for n, v in ok.items() if not v)
+        raise TeamInfeasible(f"{ws.path}: '{name}': the plan's word fails {bad}")
+    return replace(r, verified={**(r.verified or {}), "mission": ok})
+
+
 def _members(ws: Workspace, planner: _Planner, sets, home: bool) -> list[MemberPlan]:
     """Each vehicle's plan of its task set, undelayed. Raises :class:`TeamInfeasible`."""
     members = []
@@ -663,6 +703,7 @@ def _members(ws: Workspace, planner: _Planner, sets, home: bool) -> list[MemberP
             raise TeamInfeasible(f"{ws.path}: vehicles[{k}]: '{member.name}' has no plan for "
                                  f"its tasks {', '.join(names) or '(none)'}: {r.reason}")
         mws = planner.planned(k, tasks)[0]
+        r = _mission_checked(ws, member.name, mws, r, names)
         members.append(MemberPlan(member.name, names, mws, r, 0.0,
                                   timed_path(member.name, mws, r, home=home)))
     return members
@@ -687,3 +728,53 @@ def _separated(ws: Workspace, members: list[MemberPlan], bound: float, method: s
     total = float(sum(m.time_s for m in members))
     return TeamPlan(tuple(members), sep, makespan, total, closest,
                     min(bound, makespan), method)
+
+
+def check_team(ws: Workspace, **plan_kwargs) -> dict:
+    """Return whether a team site's tasks can be done, and by whom: ``{classification,
+    reason, vehicles: [{name, classification, reason, tasks}], tasks: [{name, vehicles}]}``.
+
+    Each vehicle's ``hard`` is planned from its own start; each task once alone (on its
+    cropped site, :func:`_cropped`), and a vehicle counts as able to do it when the legs'
+    grid (:func:`_grid_graph`) leads from its start to where the task is done; a task no
+    vehicle reaches so is planned exactly for each vehicle in turn before it is declared
+    impossible. ``infeasible`` names a hard task no vehicle can do (or a site where no
+    vehicle can fly ``hard``); a soft one is only reported."""
+    if not ws.vehicles or ws.spec is None:
+        raise InputError(f"{ws.path}: vehicles: a team check needs vehicles and spec.tasks")
+    planner = _Planner(ws, plan_kwargs)
+    vehicles = []
+    for k, m in enumerate(ws.vehicles):
+        r = planner.result(k, frozenset())
+        vehicles.append({"name": m.name, "classification": r.classification,
+                         "reason": r.reason, "tasks": []})
+    flying = [k for k, v in enumerate(vehicles) if v["classification"] != INFEASIBLE]
+    entries = []
+    for j in range(len(ws.tasks)):
+        r = planner.alone(_nearest_member(ws, j), j)
+        entries.append(_task_points(ws, j, r)[0] if r.lasso is not None and r.feasible
+                       else None)
+    known = [j for j, e in enumerate(entries) if e is not None]
+    starts = np.array([m.start[:2] for m in ws.vehicles], dtype=float)
+    metres = np.full((len(starts), len(ws.tasks)), np.inf)
+    if known:
+        metres[:, known] = _grid_metres(ws, starts, np.array([entries[j] for j in known]))
+    tasks = []
+    for j, (name, _, _) in enumerate(ws.tasks):
+        able = [k for k in flying if np.isfinite(metres[k, j])]
+        if not able:
+            able = next(([k] for k in flying if planner.result(k, frozenset({j})).feasible
+                         and planner.result(k, frozenset({j})).lasso is not None), [])
+        for k in able:
+            vehicles[k]["tasks"].append(name)
+        tasks.append({"name": name, "vehicles": [ws.vehicles[k].name for k in able]})
+    missing = [t["name"] for t, (_, _, w) in zip(tasks, ws.tasks, strict=True)
+               if not t["vehicles"] and w is None]
+    if not flying:
+        reason = "no vehicle can fly hard from its start"
+    elif missing:
+        reason = f"no vehicle can do task {', '.join(missing)}"
+    else:
+        reason = "every task can be done by some vehicle"
+    return {"classification": INFEASIBLE if missing or not flying else "feasible",
+            "reason": reason, "vehicles": vehicles, "tasks": tasks}
