@@ -63,6 +63,7 @@ def test_exact_allocation_is_the_enumerations_optimum(seed):
     done = sorted(t for m in team.members for t in m.tasks)
     assert done == ["t0", "t1", "t2"]  # each task exactly once
     assert all(m.result.verified["word"] for m in team.members)
+    assert 0 < team.lower_bound <= team.makespan  # a true bound holds on the optimum
     scalable = plan_team(workspace_from_dict(doc), method="scalable")
     assert scalable.makespan >= team.makespan - 1e-9
     assert sorted(t for m in scalable.members for t in m.tasks) == done

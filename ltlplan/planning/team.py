@@ -7,7 +7,7 @@ The objective is lexicographic: the weight of the soft tasks given up, then the 
 actions' hovers), then the total time. ``exact`` enumerates every assignment, planning each
 (vehicle, task set) once; ``scalable`` plans each task once alone, builds the cost model of
 :mod:`ltlplan.synth.team` from those plans and searches it, then plans each vehicle's own
-tasks (``lower_bound`` is the model's).
+tasks. ``lower_bound`` is :func:`team_lower_bound`, true on the real problem.
 """
 
 from __future__ import annotations
@@ -21,11 +21,12 @@ import numpy as np
 from ltlplan.exceptions import InputError, LtlplanError
 from ltlplan.paths.lasso import LassoPath
 from ltlplan.planning.result import INFEASIBLE, PlanResult
-from ltlplan.synth.team import Model, local_search, lower_bound, rank_allocations
+from ltlplan.synth.team import Model, local_search, rank_allocations
 from ltlplan.workspace import TeamMember, Workspace
 
 __all__ = ["MemberPlan", "TeamInfeasible", "TeamPlan", "TimedPath", "check_team",
-           "min_separation", "mission_word_accepted", "plan_team", "timed_path"]
+           "min_separation", "mission_word_accepted", "plan_team", "team_lower_bound",
+           "timed_path"]
 
 #: ``method="auto"`` enumerates when there are at most this many assignments.
 EXACT_LIMIT = 729
@@ -129,8 +130,8 @@ class TeamPlan:
 
     @property
     def gap(self) -> float:
-        """The makespan over its lower bound, less one (0 for an exact allocation)."""
-        if self.method == "exact" or self.lower_bound <= 0:
+        """The makespan over its lower bound (:func:`team_lower_bound`), less one."""
+        if self.lower_bound <= 0:
             return 0.0
         return max(0.0, self.makespan / self.lower_bound - 1.0)
 
@@ -427,7 +428,7 @@ def _exact(ws: Workspace, planner: _Planner) -> tuple[list, float]:
     ranked = rank_allocations(len(ws.vehicles), len(ws.tasks), planner.cost)
     out = [(key, [frozenset(j for j, a in enumerate(assign) if a == k)
                   for k in range(len(ws.vehicles))]) for key, assign in ranked]
-    return out, out[0][0][1]  # the optimum before any delay
+    return out, team_lower_bound(ws)
 
 
 def _window(ws: Workspace, formula: str, pts: list) -> tuple[int, int]:
@@ -616,7 +617,67 @@ def _scalable(ws: Workspace, planner: _Planner) -> tuple[list, float]:
     for _, sets in ranked[:CANDIDATES["scalable"]]:
         for k, tasks in enumerate(sets):
             planner.orders[(k, tasks)] = model.route(k, tasks)[1]
-    return ranked, lower_bound(model)
+    return ranked, team_lower_bound(ws)
+
+
+def _visits(ws: Workspace, formula: str) -> tuple[list, float]:
+    """The region shapes every word satisfying ``formula`` must visit (an AP ``a`` with
+    ``formula -> F a``: a region, or an action's region), and the hovers of the actions
+    it must take."""
+    from ltlplan.interfaces import spot as spot_tool
+
+    f = spot_tool.parse_formula(formula)
+    shapes = {r.name: r.shape.geometry for r in ws.regions}
+    actions = {a.name: a for a in ws.actions}
+    must, hover = [], 0.0
+    for ap in spot_tool.formula_aps(f):
+        if ap not in shapes and ap not in actions:
+            continue
+        if not spot_tool.implies(f, spot_tool.parse_formula(f"F {ap}")):
+            continue
+        if ap in actions:
+            hover += actions[ap].hover
+            ap = actions[ap].at
+        if ap in shapes:
+            must.append(shapes[ap])
+    return must, hover
+
+
+def _reach_bound(start, must: list) -> float:
+    """The metres no path from ``start`` visiting every shape of ``must`` flies less than:
+    the least, over the orders of visit, of the straight distances from one shape to the
+    next (each visit is a point of its shape); for more than 5 shapes, the farthest one."""
+    import shapely
+
+    p = shapely.Point(start)
+    if not must:
+        return 0.0
+    if len(must) > 5:
+        return max(float(g.distance(p)) for g in must)
+    best = math.inf
+    for order in itertools.permutations(range(len(must))):
+        d = float(must[order[0]].distance(p))
+        d += sum(float(must[a].distance(must[b])) for a, b in itertools.pairwise(order))
+        best = min(best, d)
+    return best
+
+
+def team_lower_bound(ws: Workspace) -> float:
+    """Return seconds no team plan's makespan (timed as :func:`timed_path` times it, at
+    each vehicle's ``v_cruise``, delays and way home aside) can beat: some vehicle does each
+    hard task, and whoever does task ``j`` must fly from its start to every region the task
+    must visit (:func:`_visits`) and hold the actions it must take, so the bound is the
+    largest, over hard tasks, of the least, over vehicles, of that flight's straight-line
+    time (:func:`_reach_bound`) plus the hovers. True on the real problem (obstacles only
+    lengthen a flight), and weak when one task is short next to the whole mission."""
+    out = 0.0
+    for _, formula, weight in ws.tasks:
+        if weight is not None:
+            continue
+        must, hover = _visits(ws, formula)
+        out = max(out, min(_reach_bound(m.start[:2], must) / m.vehicle.v_cruise + hover
+                           for m in ws.vehicles))
+    return out
 
 
 def _method(ws: Workspace, method: str) -> str:
@@ -727,7 +788,7 @@ def _separated(ws: Workspace, members: list[MemberPlan], bound: float, method: s
     makespan = max(finishes, default=0.0)
     total = float(sum(m.time_s for m in members))
     return TeamPlan(tuple(members), sep, makespan, total, closest,
-                    min(bound, makespan), method)
+                    bound, method)
 
 
 def check_team(ws: Workspace, **plan_kwargs) -> dict:
