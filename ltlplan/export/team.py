@@ -36,7 +36,9 @@ def member_dict(m: MemberPlan, files: list[str] = ()) -> dict:
             "finish": m.timed.finish, "home_s": float(m.timed.t[-1] - m.timed.finish),
             "verified": r.verified, "soft": list(r.soft),
             "given_up_weight": r.given_up_weight, "waypoints": waypoints,
-            "sorties": [s.to_dict() for s in r.sortie_plan], "files": list(files)}
+            "sorties": [s.to_dict() for s in r.sortie_plan], "files": list(files),
+            "timed_path": {"t": m.timed.t.tolist(), "points": m.timed.points.tolist(),
+                           "cycle": m.timed.cycle}}
 
 
 def team_dict(team: TeamPlan, files: dict[str, list[str]] | None = None) -> dict:
