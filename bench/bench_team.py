@@ -22,6 +22,7 @@ makespan <= 40 % of one vehicle's) and a generated line of 6 vehicles x 30 span 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -97,7 +98,8 @@ def _run_plan(site: Path, out: str) -> tuple[dict, float]:
 
 
 def _baseline(ws) -> tuple[float, str]:
-    """The best single vehicle's lasso time for every task (no separation to keep)."""
+    """The best single vehicle's lasso time for every task (no separation to keep): each
+    vehicle planned alone for all of them, timed as the team is."""
     best = None
     for m in ws.vehicles:
         alone = plan_team(replace(ws, vehicles=(m,), team_separation=None), method="scalable")
@@ -106,7 +108,7 @@ def _baseline(ws) -> tuple[float, str]:
     return best
 
 
-def judge(name: str, ws, site: Path, bar: str) -> None:
+def judge(name: str, ws, site: Path, bar: str, baseline: bool = True) -> None:
     with tempfile.TemporaryDirectory() as d:
         data, wall = _run_plan(site, d)
         accepted = _files_accepted(ws, data)
@@ -114,11 +116,12 @@ def judge(name: str, ws, site: Path, bar: str) -> None:
     once = tasks == sorted(n for n, _, _ in ws.tasks)
     sampled = _sampled_min(data)
     t1 = time.perf_counter()
-    base, who = _baseline(ws)
+    base, who = _baseline(ws) if baseline else (None, None)
     t_base = time.perf_counter() - t1
     sep = ws.team_separation
     print(f"{name}: {len(ws.vehicles)} vehicles, {len(ws.tasks)} tasks, `ltlplan plan` "
-          f"{wall:.1f} s whole process ({data['method']})")
+          f"{wall:.1f} s whole process ({data['method']}; load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     for v in data["vehicles"]:
         print(f"  {v['name']}: {len(v['tasks'])} tasks {', '.join(v['tasks'])}; "
               f"{v['time_s']:.1f} s + delay {v['delay']:.1f} s (home {v['home_s']:.1f} s "
@@ -127,8 +130,10 @@ def judge(name: str, ws, site: Path, bar: str) -> None:
     print(f"  min separation: {data['min_separation']['distance']:.2f} m closed form, "
           f"{sampled:.2f} m sampled (required {sep:g} m): {sampled >= sep - 1e-6}")
     print(f"  makespan {data['makespan']:.1f} s, lower bound {data['lower_bound']:.1f} s "
-          f"(gap {100 * data['gap']:.1f} %); best single vehicle ({who}) {base:.1f} s "
-          f"({t_base:.1f} s to plan): {100 * data['makespan'] / base:.1f} % ({bar})")
+          f"(gap {100 * data['gap']:.1f} %)", flush=True)
+    if base is not None:
+        print(f"  best single vehicle ({who}) {base:.1f} s ({t_base:.1f} s to plan): "
+              f"makespan {100 * data['makespan'] / base:.1f} % of it ({bar})", flush=True)
 
 
 def big_site(vehicles: int = 6, spans: int = 15) -> dict:
@@ -160,11 +165,11 @@ def big_site(vehicles: int = 6, spans: int = 15) -> dict:
 
 
 def main() -> None:
-    judge("team_line", load_workspace(SITE), SITE, "bar <= 40 %")
     with tempfile.TemporaryDirectory() as d:
         site = Path(d) / "line_6x30.yaml"
         site.write_text(yaml.safe_dump(big_site()))
-        judge("line_6x30", load_workspace(site), site, "bar: plan < 60 s")
+        judge("line_6x30", load_workspace(site), site, "bar: plan < 60 s", baseline=False)
+    judge("team_line", load_workspace(SITE), SITE, "bar <= 40 %")
 
 
 if __name__ == "__main__":

@@ -147,13 +147,10 @@ def _greedy(m: Model) -> list[set[int]]:
     return sets
 
 
-def local_search(m: Model, rounds: int = 200, seen: dict | None = None
-                 ) -> tuple[list[frozenset[int]], float, float]:
-    """Return an allocation of the model (a task set per vehicle), its makespan and total:
-    greedy, then the best move or swap between any two vehicles while the key of
-    :func:`_leximax` falls. ``seen`` collects every allocation visited (a tuple of sets)
-    with its (makespan, total): the runners-up a caller may try."""
-    sets = [frozenset(s) for s in _greedy(m)]
+def _descend(m: Model, sets: list[frozenset[int]], rounds: int, seen: dict | None
+             ) -> list[frozenset[int]]:
+    """The best move or swap between any two vehicles while the key of :func:`_leximax`
+    falls."""
     key = _leximax(m.times(sets))
     if seen is not None:
         seen[tuple(sets)] = _key(m.times(sets))
@@ -164,6 +161,16 @@ def local_search(m: Model, rounds: int = 200, seen: dict | None = None
         if best is None:
             break
         key, sets = best
+    return sets
+
+
+def local_search(m: Model, rounds: int = 200, seen: dict | None = None
+                 ) -> tuple[list[frozenset[int]], float, float]:
+    """Return an allocation of the model (a task set per vehicle), its makespan and total:
+    the farthest-first greedy, then :func:`_descend`. ``seen`` collects every allocation
+    visited (a tuple of sets) with its (makespan, total): the runners-up a caller may
+    try."""
+    sets = _descend(m, [frozenset(s) for s in _greedy(m)], rounds, seen)
     makespan, total = _key(m.times(sets))
     return sets, makespan, total
 
