@@ -662,22 +662,51 @@ def _reach_bound(start, must: list) -> float:
     return best
 
 
+def _work_bound(ws: Workspace, visits: list[tuple[list, float]]) -> float:
+    """Seconds no makespan beats because the team shares the work: the vehicles' paths
+    together visit every region the hard tasks must visit; joined at a root standing for
+    every start they span those regions, so their metres are at least the minimum spanning
+    tree of the regions and the root (edges: the regions' straight distances, the root's
+    the nearest start's). The slowest-flown share of that tree and of the hovers is at
+    least the mean over the vehicles at the fastest ``v_cruise``."""
+    import shapely
+    from scipy.sparse.csgraph import minimum_spanning_tree
+
+    shapes = list({id(g): g for must, _ in visits for g in must}.values())
+    hovers = sum(h for _, h in visits)
+    if not shapes:
+        return hovers / len(ws.vehicles)
+    starts = [shapely.Point(m.start[:2]) for m in ws.vehicles]
+    n = len(shapes) + 1
+    d = np.zeros((n, n))
+    for i, g in enumerate(shapes, 1):
+        d[0, i] = d[i, 0] = min(float(g.distance(p)) for p in starts)
+        for k, h in enumerate(shapes[i:], i + 1):
+            d[i, k] = d[k, i] = float(g.distance(h))
+    # a zero entry is no edge to scipy: touching shapes get a vanishing one instead
+    tree = float(minimum_spanning_tree(np.where(d > 0, d, 1e-12) - np.eye(n) * 1e-12).sum())
+    fastest = max(m.vehicle.v_cruise for m in ws.vehicles)
+    return (max(0.0, tree) / fastest + hovers) / len(ws.vehicles)
+
+
 def team_lower_bound(ws: Workspace) -> float:
     """Return seconds no team plan's makespan (timed as :func:`timed_path` times it, at
-    each vehicle's ``v_cruise``, delays and way home aside) can beat: some vehicle does each
-    hard task, and whoever does task ``j`` must fly from its start to every region the task
-    must visit (:func:`_visits`) and hold the actions it must take, so the bound is the
-    largest, over hard tasks, of the least, over vehicles, of that flight's straight-line
-    time (:func:`_reach_bound`) plus the hovers. True on the real problem (obstacles only
-    lengthen a flight), and weak when one task is short next to the whole mission."""
+    each vehicle's ``v_cruise``, delays and way home aside) can beat, the larger of two
+    bounds, both true on the real problem (obstacles only lengthen a flight). Reach: some
+    vehicle does each hard task, and whoever does task ``j`` must fly from its start to
+    every region the task must visit (:func:`_visits`) and hold the actions it must take:
+    the largest, over hard tasks, of the least, over vehicles, of that flight's
+    straight-line time (:func:`_reach_bound`) plus the hovers. Work: :func:`_work_bound`."""
     out = 0.0
+    visits = []
     for _, formula, weight in ws.tasks:
         if weight is not None:
             continue
         must, hover = _visits(ws, formula)
+        visits.append((must, hover))
         out = max(out, min(_reach_bound(m.start[:2], must) / m.vehicle.v_cruise + hover
                            for m in ws.vehicles))
-    return out
+    return max(out, _work_bound(ws, visits)) if visits else 0.0
 
 
 def _method(ws: Workspace, method: str) -> str:
