@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -85,16 +86,21 @@ def _sampled_min(data: dict, samples: int = 400_001) -> float:
                for i, a in enumerate(pos) for b in pos[i + 1:])
 
 
-def _run_plan(site: Path, out: str) -> tuple[dict, float]:
+def _run_plan(site: Path, out: str) -> tuple[dict, float, float]:
+    """The JSON of ``ltlplan plan`` on ``site``, its wall and CPU seconds (user + system:
+    the machine may be shared)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     run = subprocess.run([sys.executable, "-m", "ltlplan.cli", "plan", str(site), "--json",
                           "-o", f"{out}/m.plan", "-q"], capture_output=True, text=True,
                          check=False, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
     if run.returncode != 0:
         print(run.stderr)
         raise SystemExit(f"plan exited {run.returncode}")
-    return json.loads(run.stdout), wall
+    return json.loads(run.stdout), wall, cpu
 
 
 def _baseline(ws) -> tuple[float, str]:
@@ -102,7 +108,8 @@ def _baseline(ws) -> tuple[float, str]:
     vehicle planned alone for all of them, timed as the team is."""
     best = None
     for m in ws.vehicles:
-        alone = plan_team(replace(ws, vehicles=(m,), team_separation=None), method="scalable")
+        alone = plan_team(replace(ws, vehicles=(m,), team_separation=None), method="scalable",
+                          home=False)  # the way home is not in the makespan
         if best is None or alone.makespan < best[0]:
             best = (alone.makespan, m.name)
     return best
@@ -110,7 +117,7 @@ def _baseline(ws) -> tuple[float, str]:
 
 def judge(name: str, ws, site: Path, bar: str, baseline: bool = True) -> None:
     with tempfile.TemporaryDirectory() as d:
-        data, wall = _run_plan(site, d)
+        data, wall, cpu = _run_plan(site, d)
         accepted = _files_accepted(ws, data)
     tasks = sorted(t for v in data["vehicles"] for t in v["tasks"])
     once = tasks == sorted(n for n, _, _ in ws.tasks)
@@ -120,7 +127,7 @@ def judge(name: str, ws, site: Path, bar: str, baseline: bool = True) -> None:
     t_base = time.perf_counter() - t1
     sep = ws.team_separation
     print(f"{name}: {len(ws.vehicles)} vehicles, {len(ws.tasks)} tasks, `ltlplan plan` "
-          f"{wall:.1f} s whole process ({data['method']}; load average "
+          f"{wall:.1f} s whole process, {cpu:.1f} s CPU ({data['method']}; load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     for v in data["vehicles"]:
         print(f"  {v['name']}: {len(v['tasks'])} tasks {', '.join(v['tasks'])}; "

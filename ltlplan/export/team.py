@@ -69,6 +69,9 @@ def write_team_missions(team: TeamPlan, output: str | Path, fmt: str, stage: Sta
             files[m.name], stale = [str(p) for p in paths], stale + old
         else:
             end_of = "land" if m.result.sortie_plan else end
-            warnings += write_plan(m.result, path, fmt, end=end_of, stage=stage, drone=drone)
+            # the ending the timed path (and so the separation) flew home by
+            same = m.ending if end_of == "auto" else None
+            warnings += write_plan(m.result, path, fmt, end=end_of, stage=stage, drone=drone,
+                                   ending=same)
             files[m.name] = [str(path)]
     return files, stale, warnings

@@ -108,6 +108,9 @@ class MemberPlan:
     result: PlanResult
     delay: float
     timed: TimedPath
+    #: the ``auto`` ending its timed path flies home by (None: none planned), which its
+    #: mission file then ends with
+    ending: object | None = None
 
     @property
     def time_s(self) -> float:
@@ -258,25 +261,32 @@ def _hover_at(ws: Workspace, result: PlanResult) -> dict[int, float]:
     return out
 
 
-def _way_home(ws: Workspace, result: PlanResult) -> tuple[tuple[float, float], ...]:
-    """The ``rtl`` way home of a plan that does not recur (none otherwise, or when ``auto``
-    lands instead)."""
+def plan_home(ws: Workspace, result: PlanResult):
+    """The ``auto`` ending (:func:`~ltlplan.planning.ending.plan_ending`) of a plan that
+    does not recur, as its mission file flies it (None for a recurrent plan or sorties)."""
     from ltlplan.planning.ending import plan_ending
 
     if result.sortie_plan or LassoPath.of(result.waypoints, ws.start[:2]).recurs:
-        return ()
-    ending = plan_ending(result, "auto", ws.start[:2])
-    return tuple(ending.waypoints) if ending.kind == "rtl" else ()
+        return None
+    return plan_ending(result, "auto", ws.start[:2])
+
+
+def _way_home(ws: Workspace, result: PlanResult, ending=None) -> tuple[tuple[float, float], ...]:
+    """The ``rtl`` way home of a plan that does not recur (none otherwise, or when ``auto``
+    lands instead); ``ending``: that of :func:`plan_home`, already planned."""
+    ending = plan_home(ws, result) if ending is None else ending
+    return tuple(ending.waypoints) if ending is not None and ending.kind == "rtl" else ()
 
 
 def timed_path(name: str, ws: Workspace, result: PlanResult, delay: float = 0.0,
-               home: bool = False) -> TimedPath:
+               home: bool = False, ending=None) -> TimedPath:
     """Return the timed path of a plan on ``ws``: from the start, its waypoints at
     ``v_cruise`` with each hover held, its cycle once (then repeated), ``delay`` s late;
-    with ``home``, a plan that does not recur then flies its ``rtl`` way home."""
+    with ``home``, a plan that does not recur then flies its ``rtl`` way home (that of
+    ``ending`` when given, see :func:`plan_home`)."""
     holds = _hover_at(ws, result)
     path = LassoPath.of(result.waypoints, ws.start[:2])
-    way = _way_home(ws, result) if home else ()
+    way = _way_home(ws, result, ending) if home else ()
     pts: list[tuple[float, float]] = [path.start]
     wait: list[float] = [0.0]
     for k, p in enumerate(path.prefix + path.cycle):
@@ -794,8 +804,10 @@ def _members(ws: Workspace, planner: _Planner, sets, home: bool) -> list[MemberP
                                  f"its tasks {', '.join(names) or '(none)'}: {r.reason}")
         mws = planner.planned(k, tasks)[0]
         r = _mission_checked(ws, member.name, mws, r, names)
+        ending = plan_home(mws, r) if home else None
         members.append(MemberPlan(member.name, names, mws, r, 0.0,
-                                  timed_path(member.name, mws, r, home=home)))
+                                  timed_path(member.name, mws, r, home=home, ending=ending),
+                                  ending))
     return members
 
 
