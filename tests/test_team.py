@@ -11,6 +11,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pymap3d
 import pytest
 import yaml
 
@@ -148,11 +149,18 @@ def test_cli_writes_one_file_per_vehicle_and_the_json(tmp_path):
     assert run.returncode == 0, run.stderr
     data = json.loads(run.stdout)
     assert [v["name"] for v in data["vehicles"]] == ["a", "b"]
+    homes = 0
     for v in data["vehicles"]:
         plan_file = json.loads((tmp_path / f"m-{v['name']}.plan").read_text())
         assert plan_file["mission"]["items"]
         times = [w["t"] for w in v["waypoints"]]
         assert times == sorted(times) and times[0] >= v["delay"]
+        # the file's last NAV_WAYPOINT (home, after the plan) is where the timed path ends
+        nav = [i["params"] for i in plan_file["mission"]["items"] if i["command"] == 16]
+        east, north, _ = pymap3d.geodetic2enu(nav[-1][4], nav[-1][5], 400.0, 47.4, 8.5, 400.0)
+        assert math.dist((east, north), v["timed_path"]["points"][-1]) < 0.05
+        homes += v["home_s"] > 0
+    assert homes  # some vehicle flies a way home: the timed paths include it
     assert data["makespan"] == max(v["finish"] for v in data["vehicles"])
     assert data["min_separation"]["distance"] >= 2.0
     single = _cli("plan", site, "--formula", "G !obs", cwd=tmp_path)
