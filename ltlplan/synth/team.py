@@ -147,6 +147,15 @@ def _greedy(m: Model) -> list[set[int]]:
     return sets
 
 
+def _nearest(m: Model) -> list[set[int]]:
+    """Each task to the vehicle that would do it alone soonest (a crew's natural split)."""
+    k_count, t_count = m.shape
+    sets: list[set[int]] = [set() for _ in range(k_count)]
+    for j in range(t_count):
+        sets[min(range(k_count), key=lambda k: (m.route(k, frozenset({j}))[0], k))].add(j)
+    return sets
+
+
 def _descend(m: Model, sets: list[frozenset[int]], rounds: int, seen: dict | None
              ) -> list[frozenset[int]]:
     """The best move or swap between any two vehicles while the key of :func:`_leximax`
@@ -167,10 +176,13 @@ def _descend(m: Model, sets: list[frozenset[int]], rounds: int, seen: dict | Non
 def local_search(m: Model, rounds: int = 200, seen: dict | None = None
                  ) -> tuple[list[frozenset[int]], float, float]:
     """Return an allocation of the model (a task set per vehicle), its makespan and total:
-    the farthest-first greedy, then :func:`_descend`. ``seen`` collects every allocation
+    the better of :func:`_descend` from the farthest-first greedy and from the nearest
+    vehicle's split (:func:`_nearest`). ``seen`` collects every allocation
     visited (a tuple of sets) with its (makespan, total): the runners-up a caller may
     try."""
-    sets = _descend(m, [frozenset(s) for s in _greedy(m)], rounds, seen)
+    found = [_descend(m, [frozenset(s) for s in start(m)], rounds, seen)
+             for start in (_greedy, _nearest)]
+    sets = min(found, key=lambda s: _key(m.times(s)))
     makespan, total = _key(m.times(sets))
     return sets, makespan, total
 
