@@ -1,0 +1,119 @@
+"""The team's joint closed loop (issue 24, ltlplan.sim.team): members keep each other apart
+with their barriers, a conflict flown without them is the team's ``unsafe``, a member far
+from the others flies exactly its single flight, and a start delay is waited at the start.
+
+The team plans are built by hand from single-vehicle plans (the flight reads only each
+member's name, workspace, plan and delay, and the separation)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from ltlplan.planning import plan
+from ltlplan.sim.simulate import simulate
+from ltlplan.sim.team import MEMBER_SEED_STRIDE, simulate_team
+from ltlplan.workspace import workspace_from_dict
+
+SEPARATION = 1.0
+
+
+@dataclass(frozen=True)
+class Member:
+    name: str
+    workspace: object
+    result: object
+    delay: float = 0.0
+
+
+@dataclass(frozen=True)
+class Team:
+    members: tuple
+    separation: float | None = SEPARATION
+
+
+def _site(x, y, theta, goal):
+    return workspace_from_dict({
+        "bounds": {"x": [0, 10], "y": [0, 10]}, "grid": {"resolution": 0.5},
+        "start": {"x": x, "y": y, "theta": theta},
+        "obstacles": [{"name": "tower", "center": [8, 8.5], "radius": 0.3,
+                       "safety_radius": 0.6}],
+        "regions": [{"name": "goal", "disc": {"center": goal, "radius": 0.5}}],
+        "spec": "G !obs & F goal"})
+
+
+def _member(name, x, y, theta, goal, delay=0.0):
+    ws = _site(x, y, theta, goal)
+    return Member(name, ws, plan(ws), delay)
+
+
+@pytest.fixture(scope="module")
+def crossing():
+    """Two members whose paths cross at (5, 5) at the same time when flown at once."""
+    return Team((_member("a", 1, 5, 0.0, [9, 5]), _member("b", 5, 1, math.pi / 2, [5, 9])))
+
+
+def _pairwise_min(sim) -> np.ndarray:
+    """Per run, the least distance between the two members' bodies over time, recomputed
+    from the recorded trajectories (each held at its last state after its end)."""
+    a, b = (m.result.rollouts for m in sim.members)
+    out = []
+    for k in range(sim.runs):
+        pa, pb = a.states[: a.steps[k], k, :2], b.states[: b.steps[k], k, :2]
+        n = max(len(pa), len(pb))
+        pa = np.vstack([pa, np.repeat(pa[-1:], n - len(pa), 0)])
+        pb = np.vstack([pb, np.repeat(pb[-1:], n - len(pb), 0)])
+        out.append(np.linalg.norm(pa - pb, axis=1).min())
+    return np.array(out)
+
+
+def test_crossing_members_keep_the_separation(crossing):
+    sim = simulate_team(crossing, runs=3, seed=4)
+    least = _pairwise_min(sim)
+    assert (least >= SEPARATION).all()
+    np.testing.assert_allclose(sim.min_distance, least)
+    assert sim.outcomes == ("success",) * 3
+    assert all(p == ("a", "b") for p in sim.min_pair)
+
+
+def test_crossing_without_barriers_is_unsafe(crossing):
+    sim = simulate_team(crossing, runs=3, seed=4, barriers=False)
+    least = _pairwise_min(sim)
+    assert (least < SEPARATION).all()
+    # each member alone is fine: only the pair makes the team unsafe
+    assert all(m.result.outcomes["success"] == 3 for m in sim.members)
+    assert sim.outcomes == ("unsafe",) * 3
+    summary = sim.summary()
+    assert summary["outcomes"]["unsafe"] == 3
+    assert summary["min_separation"]["distance"] == pytest.approx(least.min())
+
+
+def test_members_far_apart_fly_their_single_flights():
+    team = Team((_member("a", 1, 5, 0.0, [9, 5]), _member("b", 9.5, 0.5, math.pi / 2,
+                                                         [9.5, 1.6])))
+    sim = simulate_team(team, runs=2, seed=7)
+    for i, flight in enumerate(sim.members):
+        alone = simulate(team.members[i].workspace, runs=2, seed=7 + i * MEMBER_SEED_STRIDE)
+        got = flight.result
+        assert [m.outcome for m in got.metrics] == [m.outcome for m in alone.metrics]
+        assert got.rollouts.steps.tolist() == alone.rollouts.steps.tolist()
+        np.testing.assert_array_equal(got.rollouts.states, alone.rollouts.states)
+
+
+def test_a_delayed_member_waits_at_its_start(crossing):
+    delay = 12.0  # longer than controller.stuck_time: the wait is no stuck flight
+    team = Team((crossing.members[0],
+                 Member("b", crossing.members[1].workspace, crossing.members[1].result, delay)))
+    sim = simulate_team(team, runs=2, seed=1)
+    b = sim.members[1].result
+    dt = b.workspace.controller.dt
+    wait = round(delay / dt)
+    start = np.asarray(b.workspace.start)
+    for k in range(2):
+        np.testing.assert_array_equal(b.rollouts.states[:wait, k], np.repeat(start[None], wait, 0))
+        assert not np.allclose(b.rollouts.states[wait + 20, k, :2], start[:2])
+        assert b.metrics[k].time_to_goal > delay
+    assert sim.outcomes == ("success",) * 2
