@@ -676,6 +676,12 @@ def simulate(workspace, spec_file, formula, soft, out_dir, runs, seed, noise_sca
     1 infeasible or every run abandoned, else as check (0 feasible, 3 possibly)."""
     from ltlplan.export.simulation import check_outputs, figure_names, output_names
     ws = _load(workspace, drone)
+    if getattr(ws, "vehicles", ()):  # issue 24: the team flown in one closed loop
+        if formula or spec_file or soft:
+            raise InputError(f"{workspace}: vehicles: a team's missions come from spec: "
+                             "{hard, tasks}; drop --formula, --spec and --soft")
+        sys.exit(_simulate_team(ws, workspace, out_dir, runs, seed, noise_scale, qp, laps,
+                                no_plots, min_success, max_memory, as_json))
     if ws.battery is not None:  # issue 21: the sorties flown, the battery drained
         sys.exit(_simulate_sorties(ws, formula, spec_file, soft, out_dir, runs, seed,
                                    noise_scale, qp, min_success, max_memory, as_json,
@@ -712,6 +718,48 @@ def simulate(workspace, spec_file, formula, soft, out_dir, runs, seed, noise_sca
         _summary(f"ltlplan simulate {workspace}",
                  _simulate_rows(summary, files, runs, result.classification))
     sys.exit(_simulate_exit(result, min_success))
+
+
+def _simulate_team(ws, workspace, out_dir, runs, seed, noise_scale, qp, laps, no_plots,
+                   min_success, max_memory, as_json) -> int:
+    """Plan the team (:func:`ltlplan.planning.team.plan_team`), fly it in one closed loop
+    (:func:`ltlplan.sim.team.simulate_team`), write runs.csv, a trajectory CSV per vehicle
+    and the figure; return the exit code (5 when fewer runs than --min-success succeed)."""
+    from ltlplan.export.team_simulation import check_team_outputs, write_team_outputs
+    from ltlplan.planning.team import plan_team
+    from ltlplan.plots import save_team_trajectories
+    from ltlplan.sim.team import simulate_team
+
+    check_team_outputs(out_dir, [v.name for v in ws.vehicles], plots=not no_plots)
+    team = plan_team(ws, noise_scale=noise_scale, max_memory=max_memory, laps=laps)
+    if _show_progress() and not _kernels_cached():
+        _stderr("compiling the controller, once, about 30 s")
+    with _rollout_progress(runs) as progress:
+        sim = simulate_team(team, runs=runs, seed=seed, noise_scale=noise_scale, qp=qp,
+                            laps=laps, progress=progress)
+    _warn(sim.warnings)
+    figures = [] if no_plots else [
+        ("trajectory.png", lambda p: save_team_trajectories(sim, ws, p))]
+    files = write_team_outputs(sim, out_dir, figures)
+    summary = {**sim.summary(), "makespan": team.makespan, **files}
+    if as_json:
+        _print_json(summary)
+    else:
+        close = summary["min_separation"]
+        rows = [("runs", str(runs)), ("team outcomes", _fmt_value(
+            {k: n for k, n in summary["outcomes"].items() if n})),
+            ("success rate", _fmt_value(summary["success_rate"])),
+            ("separation", _fmt_value(summary["separation"])),
+            ("closest pair", "-" if close is None else
+             f"{close['distance']:.3g} m at t {close['t']:.3g} s "
+             f"({' and '.join(close['pair'])}, run {close['run']})"),
+            ("makespan", f"{team.makespan:.4g} s")]
+        rows += [(f"vehicle {v['name']}", f"delay {v['delay']:.3g} s; " + _fmt_value(
+            {k: n for k, n in v["outcomes"].items() if n})
+            + f"; min clearance {v['min_clearance']:.3g} m") for v in summary["vehicles"]]
+        rows.append(("written", ", ".join(files["written"])))
+        _summary(f"ltlplan simulate {workspace}", rows)
+    return 5 if summary["outcomes"]["success"] < min_success * runs - 1e-9 else 0
 
 
 def _simulate_sorties(ws, formula, spec_file, soft, out_dir, runs, seed, noise_scale, qp,

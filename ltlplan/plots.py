@@ -499,3 +499,45 @@ def _save(fig: Figure, path: str | Path) -> Path:
         fig.savefig(stage.path(path), dpi=120, bbox_inches="tight")
         stage.commit()
     return Path(path)
+
+
+def save_team_trajectories(sim, ws: Workspace, path: str | Path) -> Path:
+    """Save a team's flight (:class:`~ltlplan.sim.team.TeamSimulation`) over its site
+    ``ws`` as a PNG: every vehicle's flown paths (at most
+    :data:`~ltlplan.maps.scene.MAX_FLIGHTS` each) and its start in its colour
+    (:func:`~ltlplan.style.vehicle_color`), and the closest approach of a pair, each of the
+    two with a circle of the separation round it."""
+    from ltlplan.style import vehicle_color
+
+    formula = " & ".join(f"({mf.result.plan.formula})" for mf in sim.members)
+    fig, axes, found = _site_figure(ws, formula)
+    k_min = int(np.argmin(sim.min_distance)) if np.isfinite(sim.min_distance).any() else None
+    for ax in axes:
+        for i, mf in enumerate(sim.members):
+            color, rolls = vehicle_color(i), mf.result.rollouts
+            names = [m.outcome for m in mf.result.metrics]
+            for j, k in enumerate(scene.flights_drawn(names)):
+                xy = scene.decimated(rolls.states[: int(rolls.steps[k]), k, :2], 2000)
+                ax.plot(xy[:, 0], xy[:, 1], color=color, lw=0.9, alpha=0.8, zorder=4,
+                        label=None if j else f"vehicle {mf.name}")
+            ax.plot(*rolls.states[0, 0, :2], "^", color=color, ms=7, zorder=5)
+        if k_min is not None and sim.separation is not None:
+            _closest_pair(ax, sim, k_min)
+    _finish(fig, axes, found, f"{_title(ws)}: {len(sim.members)} vehicles"
+            + (f" ({sim.runs} runs)" if sim.runs > 1 else ""))
+    return _save(fig, path)
+
+
+def _closest_pair(ax, sim, k: int) -> None:
+    """Mark where run ``k``'s closest pair was at its closest, a separation round each."""
+    step = round(sim.min_time[k] / sim.members[0].result.workspace.controller.dt)
+    for mf in sim.members:
+        if mf.name not in sim.min_pair[k]:
+            continue
+        states = mf.result.rollouts.states
+        x, y = states[min(step, len(states) - 1), k, :2]
+        ax.add_patch(Circle((x, y), sim.separation, fill=False, ls="--", lw=0.8,
+                            color=COLORS["tube"], zorder=6,
+                            label=f"separation {sim.separation:g} m"))
+        ax.plot(x, y, "x", color="black", ms=5, zorder=6,
+                label=f"closest pair ({sim.min_distance[k]:.2f} m, t {sim.min_time[k]:.1f} s)")

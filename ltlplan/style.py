@@ -38,6 +38,21 @@ OUTCOME_COLORS: dict[str, str] = {
     "left_region": "#e377c2", "abandoned": "#7f7f7f", "stuck": "#8c564b",
     "timeout": "#ff7f0e", "missed_goal": "#bcbd22"}
 
+#: The colour of each vehicle of a team (issue 24), in the order of ``vehicles:``; past
+#: the last they repeat. None is one of :data:`COLORS`, so a vehicle never reads as a zone.
+VEHICLE_COLORS: tuple[str, ...] = ("#1f77b4", "#e6ab02", "#9467bd", "#bcbd22", "#7f3b08",
+                                   "#f781bf", "#2166ac", "#66a61e")
+
+
+def vehicle_color(index: int) -> str:
+    """Return the colour of the vehicle at ``index`` of ``vehicles:``.
+
+    >>> vehicle_color(0) == vehicle_color(len(VEHICLE_COLORS))
+    True
+    """
+    return VEHICLE_COLORS[index % len(VEHICLE_COLORS)]
+
+
 #: The suffixes of an inspection corridor's end parts (``span1_start`` of ``span1``).
 PART_SUFFIXES = ("_start", "_end")
 
