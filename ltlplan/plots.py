@@ -505,16 +505,16 @@ def save_team_trajectories(sim, ws: Workspace, path: str | Path) -> Path:
     """Save a team's flight (:class:`~ltlplan.sim.team.TeamSimulation`) over its site
     ``ws`` as a PNG: every vehicle's flown paths (at most
     :data:`~ltlplan.maps.scene.MAX_FLIGHTS` each) and its start in its colour
-    (:func:`~ltlplan.style.vehicle_color`), and the closest approach of a pair, each of the
+    (:data:`~ltlplan.style.TEAM_COLORS`, as the team plan's figure), and the closest approach of a pair, each of the
     two with a circle of the separation round it."""
-    from ltlplan.style import vehicle_color
+    from ltlplan.style import TEAM_COLORS
 
     formula = " & ".join(f"({mf.result.plan.formula})" for mf in sim.members)
     fig, axes, found = _site_figure(ws, formula)
     k_min = int(np.argmin(sim.min_distance)) if np.isfinite(sim.min_distance).any() else None
     for ax in axes:
         for i, mf in enumerate(sim.members):
-            color, rolls = vehicle_color(i), mf.result.rollouts
+            color, rolls = TEAM_COLORS[i % len(TEAM_COLORS)], mf.result.rollouts
             names = [m.outcome for m in mf.result.metrics]
             for j, k in enumerate(scene.flights_drawn(names)):
                 xy = scene.decimated(rolls.states[: int(rolls.steps[k]), k, :2], 2000)
