@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from ltlplan.planning import plan
+from ltlplan.sim.outcomes import OUTCOMES
 from ltlplan.sim.simulate import simulate
 from ltlplan.sim.team import MEMBER_SEED_STRIDE, simulate_team
 from ltlplan.workspace import workspace_from_dict
@@ -117,3 +118,46 @@ def test_a_delayed_member_waits_at_its_start(crossing):
         assert not np.allclose(b.rollouts.states[wait + 20, k, :2], start[:2])
         assert b.metrics[k].time_to_goal > delay
     assert sim.outcomes == ("success",) * 2
+
+
+TEAM_SITE = {
+    "name": "team-cross", "bounds": {"x": [0, 10], "y": [0, 10]}, "grid": {"resolution": 0.5},
+    "vehicles": [{"name": "a", "start": {"x": 1, "y": 5, "theta": 0}},
+                 {"name": "b", "start": {"x": 5, "y": 1, "theta": 1.5708}}],
+    "team": {"separation": SEPARATION},
+    "regions": [{"name": "east", "disc": {"center": [9, 5], "radius": 0.5}},
+                {"name": "north", "disc": {"center": [5, 9], "radius": 0.5}}],
+    "spec": {"hard": "true", "tasks": [{"name": "go_east", "formula": "F east"},
+                                       {"name": "go_north", "formula": "F north"}]}}
+
+
+def _read_csv(path):
+    import csv
+
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def test_simulate_on_a_team_site_writes_each_vehicle(cli, write_ws, tmp_path):
+    import json
+
+    site = write_ws(TEAM_SITE)
+    run = cli("simulate", site, "--runs", "2", "--seed", "3", "--json", "-o", "out",
+              "--no-plots")
+    assert run.returncode == 0, run.stderr
+    summary = json.loads(run.stdout)
+    assert [v["name"] for v in summary["vehicles"]] == ["a", "b"]
+    rows = _read_csv(tmp_path / "out" / "runs.csv")
+    assert [int(r["seed"]) for r in rows] == [3, 4]
+    tracks = {v: np.array([[float(r["x"]), float(r["y"])] for r in
+                           _read_csv(tmp_path / "out" / f"trajectory-{v}.csv")])
+              for v in ("a", "b")}
+    n = max(len(p) for p in tracks.values())
+    a, b = (np.vstack([p, np.repeat(p[-1:], n - len(p), 0)]) for p in tracks.values())
+    least = np.linalg.norm(a - b, axis=1).min()
+    assert float(rows[0]["min_pair_distance"]) == pytest.approx(least)
+    for r in rows:
+        worst = next(o for o in OUTCOMES if o in (r["a_outcome"], r["b_outcome"]))
+        unsafe = float(r["min_pair_distance"]) < SEPARATION
+        assert r["team_outcome"] == ("unsafe" if unsafe else worst)
+    assert summary["outcomes"]["success"] == sum(r["team_outcome"] == "success" for r in rows)
