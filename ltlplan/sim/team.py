@@ -24,6 +24,7 @@ held by the barriers, but no member's path changes (a warning says so).
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
@@ -35,7 +36,7 @@ from ltlplan.control.controller import answer_qp_requests
 from ltlplan.control.records import PENDING, law_scratch
 from ltlplan.exceptions import InputError
 from ltlplan.geometry import Obstacle
-from ltlplan.geometry.compiled import JIT_OPTIONS
+from ltlplan.geometry.compiled import HOT_OPTIONS, JIT_OPTIONS
 from ltlplan.sim.dynamics import NoiseStream
 from ltlplan.sim.flight import BLOCK, FlightSetup, Rollouts, _rollouts, flight_setup
 from ltlplan.sim.inflight import FlightLog
@@ -176,23 +177,88 @@ def _median(values) -> float | None:
 # ---------------------------------------------------------------- the joint loop
 
 
-@njit(**JIT_OPTIONS)
-def _fly_step(ids, s, nbase, loop, sc, peers, first, status):
-    """Fly step ``s`` of the rollouts ``ids`` of one member (:func:`fly_rollout`), each
-    after writing its peers (``peers[k, p]``: x, y, vx, vy at the step's start) into the
-    law's geometry as the obstacles ``first + p``: cores that are at the peer at time
-    ``s dt`` and move at its velocity, which the loop's moving barriers read."""
+@njit(inline="always", **HOT_OPTIONS)
+def _snapshot(loops, snap):
+    """Write each member's rollouts' body position and velocity (zero once done or before
+    departure: ``v_prev`` is 0 then) into ``snap`` (B, M, 4)."""
+    for m in range(len(loops)):
+        st = loops[m].state
+        for k in range(snap.shape[0]):
+            v = 0.0 if st.done[k] else st.v_prev[k]
+            th = st.x[k, 2]
+            snap[k, m, 0], snap[k, m, 1] = st.x[k, 0], st.x[k, 1]
+            snap[k, m, 2], snap[k, m, 3] = v * math.cos(th), v * math.sin(th)
+
+
+@njit(inline="always", **HOT_OPTIONS)
+def _place_peers(loop, k, m, t, first, snap):
+    """Write the peers of member ``m`` (every other member of rollout ``k``'s team) into
+    its law's obstacles ``first``, ``first + 1``, ...: cores that are at the peer at time
+    ``t`` and move at its velocity, which the loop's moving barriers read."""
     seg, ptr, vel = loop.obstacles.seg, loop.obstacles.ptr, loop.motion.vel
-    t = s * loop.params.dt
-    for i in range(ids.shape[0]):
-        k = ids[i]
-        for p in range(peers.shape[1]):
-            j, e = first + p, ptr[first + p]
-            vx, vy = peers[k, p, 2], peers[k, p, 3]
-            seg[e, 0] = seg[e, 2] = peers[k, p, 0] - vx * t
-            seg[e, 1] = seg[e, 3] = peers[k, p, 1] - vy * t
-            vel[j, 0], vel[j, 1] = vx, vy
-        status[i] = fly_rollout(k, s + 1, nbase, loop, sc)
+    j = first
+    for p in range(snap.shape[1]):
+        if p == m or j >= vel.shape[0]:
+            continue
+        e = ptr[j]
+        vx, vy = snap[k, p, 2], snap[k, p, 3]
+        seg[e, 0] = seg[e, 2] = snap[k, p, 0] - vx * t
+        seg[e, 1] = seg[e, 3] = snap[k, p, 1] - vy * t
+        vel[j, 0], vel[j, 1] = vx, vy
+        j += 1
+
+
+@njit(inline="always", **HOT_OPTIONS)
+def _wait_step(loop, k, s):
+    """Record step ``s`` of rollout ``k`` standing at its start (no input, no noise)."""
+    rec, st = loop.rec, loop.state
+    for i in range(3):
+        rec.x[k, s, i] = st.x[k, i]
+    rec.alive[k, s] = True
+    rec.target[k, s] = 0
+    rec.v[k, s] = rec.omega[k, s] = rec.lam[k, s] = rec.s[k, s] = rec.cross[k, s] = 0.0
+    rec.mode[k, s] = loop.law.mode
+    st.steps[k] = s + 1
+
+
+@njit(**JIT_OPTIONS)
+def _team_block(loops, scs, s0, s1, nbase, wait, first, snap, fresh, status):
+    """Fly steps ``s0`` to ``s1 - 1`` of every member (``loops[m]``, its law's scratch
+    ``scs[m]``), all rollouts: per step the snapshot of every member (:func:`_snapshot`),
+    then each member's rollouts still flying, waiting before step ``wait[m]``, else its
+    peers placed (:func:`_place_peers`) and one step of :func:`fly_rollout`. A rollout is
+    stepped only when its own clock is at the step, so the block can be resumed. Returns
+    (step, member) when that member's rollouts flagged PENDING in ``status[m]`` need QP
+    answers (resume there with ``fresh`` False: the step's snapshot kept), else (-1, -1).
+    """
+    B = snap.shape[0]
+    for s in range(s0, s1):
+        if fresh or s > s0:
+            _snapshot(loops, snap)
+        for m in range(len(loops)):
+            loop, sc = loops[m], scs[m]
+            st = loop.state
+            if s >= loop.rec.x.shape[1]:
+                continue
+            t = s * loop.params.dt
+            pending = False
+            for k in range(B):
+                status[m, k] = 0
+                if st.done[k] or st.steps[k] != s:
+                    continue
+                if s < wait[m]:
+                    _wait_step(loop, k, s)
+                    continue
+                _place_peers(loop, k, m, t, first[m], snap)
+                code = fly_rollout(k, s + 1, nbase, loop, sc)
+                status[m, k] = code
+                if code == PENDING:
+                    pending = True
+                elif code == EVENT:
+                    st.event[k] = EV_NONE  # no replans in a team flight
+            if pending:
+                return s, m
+    return -1, -1
 
 
 @dataclass
@@ -214,8 +280,8 @@ class _Member:
     def max_steps(self) -> int:
         return self.loop.rec.x.shape[1]
 
-    def draw(self, base: int) -> None:
-        """The noise block of the rollouts still flying, from step ``base``, as
+    def draw(self) -> None:
+        """The noise block of the rollouts still flying, as
         :func:`ltlplan.sim.flight.fly` draws it."""
         if self.stream is None:
             return
@@ -223,51 +289,6 @@ class _Member:
         row = self.loop.noise.row
         row[ids] = np.arange(len(ids))
         self.loop = self.loop._replace(noise=Noise(self.stream.draw_block(ids), row))
-        self.nbase = base
-
-    def step(self, s: int, peers: np.ndarray) -> None:
-        """Step ``s`` of every rollout still flying: waiting at the start before the
-        delay, else the closed loop with ``peers`` (B, P, 4)."""
-        st = self.loop.state
-        ids = np.flatnonzero(~st.done)
-        if not ids.size or s >= self.max_steps:
-            return
-        if s < self.wait:
-            _wait(self.loop, ids, s)
-            return
-        if self.first == len(self.law.obstacles):  # flown without its peers' barriers
-            peers = peers[:, :0]
-        sc = self.__dict__.setdefault("sc", law_scratch(self.loop.obstacles.safety.shape[0],
-                                                        self.loop.qp.A.shape[1]))
-        while ids.size:
-            status = np.empty(len(ids), dtype=np.int64)
-            _fly_step(ids, s, getattr(self, "nbase", 0), self.loop, sc, peers, self.first,
-                      status)
-            pending = ids[status == PENDING]
-            if pending.size:
-                answer_qp_requests(self.law, pending, self.loop.qp)
-            st.event[ids[status == EVENT]] = EV_NONE  # no replans in a team flight
-            ids = pending
-
-    def state(self) -> np.ndarray:
-        """(B, 4): each rollout's body position and velocity at the step's start (zero
-        velocity waiting or done)."""
-        st = self.loop.state
-        v = np.where(st.done, 0.0, st.v_prev)
-        c, sn = np.cos(st.x[:, 2]), np.sin(st.x[:, 2])
-        return np.column_stack([st.x[:, 0], st.x[:, 1], v * c, v * sn])
-
-
-def _wait(loop: Loop, ids: np.ndarray, s: int) -> None:
-    """Record step ``s`` of the rollouts ``ids`` standing at their start (no input)."""
-    rec, st = loop.rec, loop.state
-    rec.x[ids, s] = st.x[ids]
-    rec.alive[ids, s] = True
-    rec.target[ids, s] = 0
-    for a in (rec.v, rec.omega, rec.lam, rec.s, rec.cross):
-        a[ids, s] = 0.0
-    rec.mode[ids, s] = loop.law.mode
-    st.steps[ids] = s + 1
 
 
 def _peer_obstacles(names: Sequence[str], starts, separation: float) -> tuple[Obstacle, ...]:
@@ -309,22 +330,33 @@ def _member(mp, peers: tuple[Obstacle, ...], runs: int, seed: int, noise_scale: 
 
 
 def _fly_together(members: list[_Member], progress=None) -> None:
-    """Step every member's rollouts together until all have ended: per step, each
-    member's peers are the others where they are at the step's start."""
+    """Step every member's rollouts together (:func:`_team_block`, a block of the noise
+    stream at a time) until all have ended, answering the QPs of a backend outside the
+    loop between steps."""
     steps = max(m.max_steps for m in members)
     block = members[0].stream.block if members[0].stream is not None else BLOCK
-    others = [[j for j in range(len(members)) if j != i] for i in range(len(members))]
+    runs = len(members[0].loop.state.done)
+    scs = tuple(law_scratch(m.loop.obstacles.safety.shape[0], m.loop.qp.A.shape[1])
+                for m in members)
+    wait = np.array([m.wait for m in members], dtype=np.int64)
+    first = np.array([m.first for m in members], dtype=np.int64)
+    snap = np.zeros((runs, len(members), 4))
+    status = np.zeros((len(members), runs), dtype=np.int64)
     for base in range(0, steps, block):
         if all(m.loop.state.done.all() or base >= m.max_steps for m in members):
             break
         for m in members:
-            m.draw(base)
-        for s in range(base, min(base + block, steps)):
-            snap = np.stack([m.state() for m in members], axis=1)  # (B, M, 4)
-            for i, m in enumerate(members):
-                m.step(s, np.ascontiguousarray(snap[:, others[i]]))
+            m.draw()
+        loops = tuple(m.loop for m in members)
+        s, fresh, end = base, True, min(base + block, steps)
+        while s >= 0:
+            s, m = _team_block(loops, scs, s, end, base, wait, first, snap, fresh, status)
+            if s >= 0:
+                answer_qp_requests(members[m].law, np.flatnonzero(status[m] == PENDING),
+                                   loops[m].qp)
+                fresh = False
         if progress is not None:
-            progress(min(base + block, steps))
+            progress(end)
 
 
 def _departed(rolls: Rollouts, wait: int) -> Rollouts:
