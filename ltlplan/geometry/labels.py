@@ -275,7 +275,14 @@ def label_matrix(
 def labels_at(obstacles, regions, points, relaxed: bool = False) -> list[tuple[str, ...]]:
     """Return, for each point, the sorted tuple of APs that hold there."""
     aps, mat = label_matrix(obstacles, regions, points, relaxed)
-    return [tuple(ap for ap, on in zip(aps, row) if on) for row in mat]
+    if len(mat) < 2:
+        return [tuple(ap for ap, on in zip(aps, row) if on) for row in mat]
+    # a flight's samples keep their letter for long stretches: each stretch spelled once
+    # (a long flight's hundred thousand rows cost seconds one by one)
+    starts = np.flatnonzero(np.r_[True, (mat[1:] != mat[:-1]).any(axis=1)])
+    names = [tuple(ap for ap, on in zip(aps, mat[i]) if on) for i in starts]
+    stretch = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(mat)]))
+    return [names[i] for i in stretch]
 
 
 # ================================================================ the tube
