@@ -35,10 +35,17 @@ from ltlplan import robustness
 from ltlplan.control.controller import answer_qp_requests
 from ltlplan.control.records import PENDING, law_scratch
 from ltlplan.exceptions import InputError
-from ltlplan.geometry import Obstacle
+from ltlplan.geometry import Obstacle, labels_at
 from ltlplan.geometry.compiled import HOT_OPTIONS, JIT_OPTIONS
 from ltlplan.sim.dynamics import NoiseStream
-from ltlplan.sim.flight import BLOCK, FlightSetup, Rollouts, _rollouts, flight_setup
+from ltlplan.sim.flight import (
+    BLOCK,
+    FlightPlan,
+    FlightSetup,
+    Rollouts,
+    _rollouts,
+    flight_setup,
+)
 from ltlplan.sim.inflight import FlightLog
 from ltlplan.sim.outcomes import OUTCOMES, SUCCESS, UNSAFE
 from ltlplan.sim.records import EV_NONE, Loop, Motion, Noise, loop_records, step_count
@@ -298,6 +305,28 @@ def _peer_obstacles(names: Sequence[str], starts, separation: float) -> tuple[Ob
                           separation, relaxable=False) for n, p in zip(names, starts))
 
 
+def _homeward(ws, fp: FlightPlan, timed) -> FlightPlan:
+    """Return the flight plan ``fp`` followed by the way home of the member's timed path,
+    when it has one (the ``rtl`` ending its mission file flies, which the plan's separation
+    counted): the way's points appended to the tracked path, the vehicle stopping at the
+    joint (the plan's end) before it turns home."""
+    done = getattr(timed, "done", None)
+    if done is None or fp.path is None or fp.path.lap_start is not None:
+        return fp
+    home = np.asarray(timed.points, dtype=float)[timed.t > timed.t[0] + done + 1e-9, :2]
+    if not len(home):
+        return fp
+    pts = np.vstack([fp.path.points, home])
+    keep = np.r_[True, np.any(np.diff(pts, axis=0) != 0, axis=1)]
+    joint = int(keep[: len(fp.path.points)].sum()) - 1
+    pts = pts[keep]
+    added = pts[joint + 1:]
+    path = replace(fp.path, points=pts, s=np.r_[0.0, np.cumsum(np.hypot(*np.diff(pts, axis=0).T))],
+                   labels=fp.path.labels + tuple(labels_at(ws.obstacles, ws.regions, added)),
+                   stops=(*fp.path.stops, joint))
+    return replace(fp, targets=pts, path=path)
+
+
 def _member(mp, peers: tuple[Obstacle, ...], runs: int, seed: int, noise_scale: float,
             qp: str, laps: int) -> _Member:
     """Set up member ``mp`` (a MemberPlan) for the joint loop, its peers appended to its
@@ -306,6 +335,7 @@ def _member(mp, peers: tuple[Obstacle, ...], runs: int, seed: int, noise_scale: 
     given = robustness.with_horizon(mp.workspace, result.horizon)
     setup = flight_setup(given, robustness.resolved(given, noise_scale), result, noise_scale,
                          qp, laps, runs)
+    setup = replace(setup, first=_homeward(setup.ws, setup.first, getattr(mp, "timed", None)))
     first = len(setup.truth.obstacles)
     flying = replace(setup, truth=replace(setup.truth, obstacles=setup.truth.obstacles + peers),
                      truth_given=replace(setup.truth_given,
