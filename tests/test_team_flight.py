@@ -161,3 +161,19 @@ def test_simulate_on_a_team_site_writes_each_vehicle(cli, write_ws, tmp_path):
         unsafe = float(r["min_pair_distance"]) < SEPARATION
         assert r["team_outcome"] == ("unsafe" if unsafe else worst)
     assert summary["outcomes"]["success"] == sum(r["team_outcome"] == "success" for r in rows)
+
+
+def test_team_plan_flown_home_as_its_timed_paths(write_ws):
+    from ltlplan.planning.team import plan_team
+    from ltlplan.workspace import load_workspace
+
+    team = plan_team(load_workspace(write_ws(TEAM_SITE)))
+    sim = simulate_team(team, runs=1, seed=0)
+    assert sim.outcomes == ("success",)
+    for mp, flight in zip(team.members, sim.members, strict=True):
+        rolls = flight.result.rollouts
+        end = rolls.states[rolls.steps[0] - 1, 0, :2]
+        # the way home of the timed path is flown: the flight ends where the timed path does
+        assert mp.timed.done is not None
+        assert np.linalg.norm(end - mp.timed.points[-1, :2]) < 0.5
+        assert flight.delay == mp.delay
