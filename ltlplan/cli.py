@@ -732,6 +732,9 @@ def simulate(workspace, spec_file, formula, soft, out_dir, runs, seed, noise_sca
         if formula or spec_file or soft:
             raise InputError(f"{workspace}: vehicles: a team's missions come from spec: "
                              "{hard, tasks}; drop --formula, --spec and --soft")
+        if map_file:
+            raise InputError(f"--map: a team's flight has no map yet; drop --map "
+                             f"({workspace} has vehicles)")
         sys.exit(_simulate_team(ws, workspace, out_dir, runs, seed, noise_scale, qp, laps,
                                 no_plots, min_success, max_memory, as_json))
     if ws.battery is not None:  # issue 21: the sorties flown, the battery drained

@@ -177,3 +177,12 @@ def test_team_plan_flown_home_as_its_timed_paths(write_ws):
         assert mp.timed.done is not None
         assert np.linalg.norm(end - mp.timed.points[-1, :2]) < 0.5
         assert flight.delay == mp.delay
+
+
+def test_simulate_on_a_team_site_refuses_a_single_drones_options(cli, write_ws, tmp_path):
+    site = write_ws(TEAM_SITE)
+    for extra in (["--formula", "F east"], ["--map", "m.html"]):
+        run = cli("simulate", site, *extra, "-o", "out")
+        assert run.returncode == 2, run.stderr
+        assert "Traceback" not in run.stderr
+        assert not (tmp_path / "out").exists()
