@@ -186,3 +186,14 @@ def test_simulate_on_a_team_site_refuses_a_single_drones_options(cli, write_ws, 
         assert run.returncode == 2, run.stderr
         assert "Traceback" not in run.stderr
         assert not (tmp_path / "out").exists()
+
+
+def test_run_k_is_seeded_seed_plus_k_whatever_the_block(crossing):
+    both = simulate_team(crossing, runs=2, seed=5)
+    second = simulate_team(crossing, runs=1, seed=6)
+    assert both.outcomes[1] == second.outcomes[0]
+    assert both.min_distance[1] == second.min_distance[0]
+    for a, b in zip(both.members, second.members, strict=True):
+        n = int(b.result.rollouts.steps[0])
+        assert int(a.result.rollouts.steps[1]) == n
+        np.testing.assert_array_equal(a.result.rollouts.states[:n, 1], b.result.rollouts.states[:n, 0])
