@@ -9,7 +9,13 @@ and the least pair distance, both recomputed here from the recorded trajectories
 each drone held at its last state after its end), each drone's success rate, and the
 seconds flown. The issue's bar: ``joint`` >= 95 % team success and no pair ever inside.
 
+A stress pair of rows flies the same plan ``--stress-runs`` times keeping
+``--stress-separation`` (twice the site's by default), more than the plan's delays keep: the
+pairs now meet in the air, and only the barriers part them (at the cost of the missions
+where a drone is pushed out of its corridor).
+
     python bench/bench_team_fly.py [--runs 200] [--block 20] [--site workspaces/team_line.yaml]
+        [--stress-runs 20] [--stress-separation METRES]
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import argparse
 import itertools
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--block", type=int, default=20, help="runs flown at once (memory)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--site", default=str(ROOT / "workspaces" / "team_line.yaml"))
+    parser.add_argument("--stress-runs", type=int, default=20)
+    parser.add_argument("--stress-separation", type=float, default=None)
     args = parser.parse_args(argv)
 
     from ltlplan.planning.team import plan_team
@@ -83,11 +92,17 @@ def main(argv: list[str] | None = None) -> int:
           f"(planned in {time.perf_counter() - t0:.1f} s)")
     rows = {name: side(team, args.runs, args.block, args.seed, barriers)
             for name, barriers in (("joint", True), ("alone", False))}
-    print(f"{'side':6} {'team success':>12} {'runs inside':>11} {'least pair m':>12} "
+    if args.stress_runs and team.separation is not None:
+        sep = args.stress_separation or 2.0 * team.separation
+        stressed = replace(team, separation=sep)
+        rows |= {f"{name}@{sep:g}m": side(stressed, args.stress_runs, args.block, args.seed,
+                                          barriers)
+                 for name, barriers in (("joint", True), ("alone", False))}
+    print(f"{'side':11} {'team success':>12} {'runs inside':>11} {'least pair m':>12} "
           f"{'seconds':>8}  per drone success / outcomes")
     for name, r in rows.items():
         drones = ", ".join(f"{k} {v:.1%}" for k, v in r["members"].items())
-        print(f"{name:6} {r['success']:12.1%} {r['inside']:11d} {r['least']:12.3f} "
+        print(f"{name:11} {r['success']:12.1%} {r['inside']:11d} {r['least']:12.3f} "
               f"{r['seconds']:8.1f}  {drones}; {r['outcomes']}")
     joint = rows["joint"]
     ok = joint["success"] >= 0.95 and joint["inside"] == 0
