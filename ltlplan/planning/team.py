@@ -7,7 +7,7 @@ The objective is lexicographic: the weight of the soft tasks given up, then the 
 actions' hovers), then the total time. ``exact`` enumerates every assignment, planning each
 (vehicle, task set) once; ``scalable`` plans each task once alone, builds the cost model of
 :mod:`ltlplan.synth.team` from those plans and searches it, then plans each vehicle's own
-tasks (``lower_bound`` is the model's).
+tasks. ``lower_bound`` is :func:`team_lower_bound`, true on the real problem.
 """
 
 from __future__ import annotations
@@ -21,11 +21,12 @@ import numpy as np
 from ltlplan.exceptions import InputError, LtlplanError
 from ltlplan.paths.lasso import LassoPath
 from ltlplan.planning.result import INFEASIBLE, PlanResult
-from ltlplan.synth.team import Model, enumerate_allocations, local_search, lower_bound
+from ltlplan.synth.team import Model, local_search, rank_allocations
 from ltlplan.workspace import TeamMember, Workspace
 
-__all__ = ["MemberPlan", "TeamInfeasible", "TeamPlan", "TimedPath", "min_separation",
-           "plan_team", "timed_path"]
+__all__ = ["MemberPlan", "TeamInfeasible", "TeamPlan", "TimedPath", "check_team",
+           "min_separation", "mission_word_accepted", "plan_team", "team_lower_bound",
+           "timed_path"]
 
 #: ``method="auto"`` enumerates when there are at most this many assignments.
 EXACT_LIMIT = 729
@@ -129,8 +130,8 @@ class TeamPlan:
 
     @property
     def gap(self) -> float:
-        """The makespan over its lower bound, less one (0 for an exact allocation)."""
-        if self.method == "exact" or self.lower_bound <= 0:
+        """The makespan over its lower bound (:func:`team_lower_bound`), less one."""
+        if self.lower_bound <= 0:
             return 0.0
         return max(0.0, self.makespan / self.lower_bound - 1.0)
 
@@ -209,6 +210,18 @@ class _Planner:
             self.cache[key] = (mws, self._plan(mws, **self.kwargs))
         return self.cache[key]
 
+    def alone(self, k: int, j: int) -> PlanResult:
+        """The plan of task ``j`` alone for vehicle ``k``: on the task's own cropped site
+        when one plans (:func:`_cropped`), else on the whole site."""
+        for small in _cropped(self.ws, self.workspace(k, frozenset({j})), j):
+            try:
+                r = self._plan(small, **self.kwargs)
+            except LtlplanError:
+                continue
+            if r.lasso is not None and r.feasible:
+                return r
+        return self.result(k, frozenset({j}))
+
     def result(self, k: int, tasks: frozenset[int]) -> PlanResult:
         return self.planned(k, tasks)[1]
 
@@ -223,9 +236,17 @@ class _Planner:
 def _hover_at(ws: Workspace, result: PlanResult) -> dict[int, float]:
     """Seconds held at each waypoint index (the actions' hovers, sorties' swaps)."""
     if not result.sortie_plan:
-        names = {a.name: a.hover for a in ws.actions}
-        return {k: sum(names.get(lab, 0.0) for lab in w.labels)
-                for k, w in enumerate(result.waypoints) if set(w.labels) & set(names)}
+        # each action the formula asks for is held at the first waypoint in its region
+        # (its hover point: the run is simplified round it)
+        from ltlplan.interfaces import spot as spot_tool
+
+        asked = set(spot_tool.formula_aps(spot_tool.parse_formula(result.formula)))
+        out: dict[int, float] = {}
+        for a in ws.actions:
+            k = next((k for k, w in enumerate(result.waypoints) if a.at in w.labels), None)
+            if a.name in asked and k is not None and a.hover > 0:
+                out[k] = out.get(k, 0.0) + a.hover
+        return out
     out, base = {}, 0
     swaps = {s.region: s.swap_time for s in ws.stations}
     for s in result.sortie_plan:
@@ -340,12 +361,39 @@ def _conflicts(paths: list[TimedPath], separation: float, who: int | None = None
     return sorted(out, key=lambda c: c[3])
 
 
+#: Start delays are found to this many seconds (then rounded up to a clear one).
+DELAY_TOL = 0.01
+
+
+def _least_delay(current: list[TimedPath], who: int, separation: float, step: float,
+                 limit: float) -> float | None:
+    """The least extra start delay (s) of vehicle ``who`` clearing it of every other: the
+    first clear one in steps of ``step``, then bisected against the conflicting one before
+    it down to :data:`DELAY_TOL` (the delay returned is always a clear one); None up to
+    ``limit``."""
+    def clear(extra: float) -> bool:
+        trial = list(current)
+        trial[who] = current[who].delayed(extra)
+        return not _conflicts(trial, separation, who)
+
+    lo, hi = 0.0, step
+    while not clear(hi):
+        lo, hi = hi, hi + step
+        if hi > limit:
+            return None
+    while hi - lo > DELAY_TOL:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if clear(mid) else (mid, hi)
+    return hi
+
+
 def _delays(paths: list[TimedPath], separation: float, speed: float) -> list[float]:
-    """The start delays that keep every pair ``separation`` apart: the earliest conflict's
-    pair, the smaller delay of either that clears it of every other vehicle, until none is
-    left (steps of the separation's flying time). Raises :class:`TeamInfeasible`."""
+    """The start delays that keep every pair ``separation`` apart: for the earliest
+    conflict's pair, the least delay of either (:func:`_least_delay`) that clears it of
+    every other vehicle, the one finishing the team sooner, until none is left. Raises
+    :class:`TeamInfeasible`."""
     delays = [0.0] * len(paths)
-    step = separation / speed
+    step = separation / (2 * speed)
     limit = 2 * horizon_of(paths) + step
     for _ in range(4 * len(paths) ** 2):
         current = [p.delayed(d) for p, d in zip(paths, delays, strict=True)]
@@ -355,17 +403,13 @@ def _delays(paths: list[TimedPath], separation: float, speed: float) -> list[flo
         i, j, d, t = found[0]
         best = None
         for who in (i, j):
-            extra = step
-            while extra <= limit:
-                trial = list(current)
-                trial[who] = current[who].delayed(extra)
-                if not _conflicts(trial, separation, who):
-                    break
-                extra += step
-            if extra <= limit:
-                finish = max(p.finish for p in trial)
-                if best is None or (finish, extra) < best[:2]:
-                    best = (finish, extra, who)
+            extra = _least_delay(current, who, separation, step, limit)
+            if extra is None:
+                continue
+            finish = max(p.finish + (extra if k == who else 0.0)
+                         for k, p in enumerate(current))
+            if best is None or (finish, extra) < best[:2]:
+                best = (finish, extra, who)
         if best is None:
             raise TeamInfeasible(
                 f"'{paths[i].name}' and '{paths[j].name}' come {d:.3g} m apart at "
@@ -375,10 +419,16 @@ def _delays(paths: list[TimedPath], separation: float, speed: float) -> list[flo
     raise TeamInfeasible("no start delays found that keep every pair team.separation apart")
 
 
-def _exact(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], float]:
-    assign, key = enumerate_allocations(len(ws.vehicles), len(ws.tasks), planner.cost)
-    sets = [frozenset(j for j, a in enumerate(assign) if a == k) for k in range(len(ws.vehicles))]
-    return sets, key[1]  # the optimum before any delay
+#: Allocations tried after the best when start delays lengthen it (exact, scalable).
+CANDIDATES = {"exact": 24, "scalable": 3}
+
+
+def _exact(ws: Workspace, planner: _Planner) -> tuple[list, float]:
+    """Every assignment's sets, best key first (see :func:`plan_team`), and the bound."""
+    ranked = rank_allocations(len(ws.vehicles), len(ws.tasks), planner.cost)
+    out = [(key, [frozenset(j for j, a in enumerate(assign) if a == k)
+                  for k in range(len(ws.vehicles))]) for key, assign in ranked]
+    return out, team_lower_bound(ws)
 
 
 def _window(ws: Workspace, formula: str, pts: list) -> tuple[int, int]:
@@ -390,10 +440,17 @@ def _window(ws: Workspace, formula: str, pts: list) -> tuple[int, int]:
     from ltlplan.paths.verify import lasso_letters
 
     f = spot_tool.parse_formula(formula)
+    legs = [lasso_letters(ws, p, [], [q]) for p, q in itertools.pairwise(pts)]
+    at = [lasso_letters(ws, pts[0], [], [pts[0]])[1][0]] + [c[0] for _, c in legs]
 
     def holds(a: int, b: int) -> bool:
-        prefix, cycle = lasso_letters(ws, pts[a], pts[a + 1:b], [pts[b]])
-        return spot_tool.lasso_word_accepted(f, prefix, cycle, ws.aps)
+        word: list = []
+        for letter in (x for pre, _ in legs[a:b] for x in pre):
+            if not word or word[-1] != letter:
+                word.append(letter)
+        if word and word[-1] == at[b]:
+            word.pop()
+        return spot_tool.lasso_word_accepted(f, word, [at[b]], ws.aps)
 
     last = len(pts) - 1
     a = next((a for a in range(last, -1, -1) if holds(a, last)), None)
@@ -411,6 +468,40 @@ def _task_points(ws: Workspace, j: int, result: PlanResult) -> tuple:
     inner = sum(math.dist(p, q) for p, q in itertools.pairwise(pts[a:b + 1]))
     hold = sum(_hover_at(result.workspace, result).values())
     return pts[a], pts[b], inner, hold
+
+
+def _cropped(ws: Workspace, mws: Workspace, j: int) -> list[Workspace]:
+    """``mws`` (task ``j`` alone) cropped to its regions' box and a margin, from each
+    free start to try (the nearest vehicle's start brought into the box, then each region's
+    centre): a small grid, so each task's own plan is cheap (none when the task names no
+    region)."""
+    import shapely
+    from shapely.ops import nearest_points
+
+    from ltlplan.interfaces import spot as spot_tool
+
+    names = set(spot_tool.formula_aps(spot_tool.parse_formula(ws.tasks[j][1])))
+    shapes = [r.shape.geometry for r in ws.regions if r.name in names]
+    if not shapes:
+        return []
+    margin = max(10.0, 8 * ws.resolution,
+                 *(2 * o.safety_radius for o in ws.obstacles if not o.is_line))
+    x0, y0, x1, y1 = shapely.union_all(shapes).bounds
+    bx0, by0, bx1, by1 = ws.bounds
+    box = (max(bx0, x0 - margin), max(by0, y0 - margin), min(bx1, x1 + margin),
+           min(by1, y1 + margin))
+    inner = shapely.box(*box).buffer(-margin / 2)
+    tries = [shapely.Point(mws.start[:2])] + [s.centroid for s in shapes]
+    zones = shapely.union_all([o.geometry.buffer(o.safety_radius + 2 * ws.resolution)
+                               for o in ws.obstacles]) if ws.obstacles else None
+    out = []
+    for p in tries:
+        if not inner.is_empty and not inner.contains(p):
+            p = nearest_points(inner, p)[0]
+        if zones is not None and zones.contains(p):
+            continue
+        out.append(replace(mws, bounds=box, start=(p.x, p.y, mws.start[2])))
+    return out
 
 
 def _nearest_member(ws: Workspace, j: int) -> int:
@@ -497,12 +588,13 @@ def _grid_metres(ws: Workspace, sources: np.ndarray, targets: np.ndarray) -> np.
     return np.where(np.isfinite(out), np.maximum(out, straight), np.inf)
 
 
-def _scalable(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], float]:
-    """The model's allocation (each task planned alone once) and its lower bound."""
+def _scalable(ws: Workspace, planner: _Planner) -> tuple[list, float]:
+    """The model's allocations (each task planned alone once), best key first: the local
+    search's and the others it visited; and the model's lower bound."""
     rows = []
     for j in range(len(ws.tasks)):
         k = _nearest_member(ws, j)
-        r = planner.result(k, frozenset({j}))
+        r = planner.alone(k, j)
         if r.lasso is None:
             name, _, weight = ws.tasks[j]
             if weight is None:
@@ -519,10 +611,73 @@ def _scalable(ws: Workspace, planner: _Planner) -> tuple[list[frozenset[int]], f
                   np.array([m.vehicle.v_cruise for m in ws.vehicles], dtype=float),
                   metres[len(starts):], np.array([r[2] for r in rows], dtype=float),
                   np.array([r[3] for r in rows], dtype=float))
-    sets, _, _ = local_search(model)
-    for k, tasks in enumerate(sets):
-        planner.orders[(k, tasks)] = model.route(k, tasks)[1]
-    return sets, lower_bound(model)
+    seen: dict = {}
+    local_search(model, seen=seen)
+    ranked = sorted(((0.0, *key), list(sets)) for sets, key in seen.items())
+    for _, sets in ranked[:CANDIDATES["scalable"]]:
+        for k, tasks in enumerate(sets):
+            planner.orders[(k, tasks)] = model.route(k, tasks)[1]
+    return ranked, team_lower_bound(ws)
+
+
+def _visits(ws: Workspace, formula: str) -> tuple[list, float]:
+    """The region shapes every word satisfying ``formula`` must visit (an AP ``a`` with
+    ``formula -> F a``: a region, or an action's region), and the hovers of the actions
+    it must take."""
+    from ltlplan.interfaces import spot as spot_tool
+
+    f = spot_tool.parse_formula(formula)
+    shapes = {r.name: r.shape.geometry for r in ws.regions}
+    actions = {a.name: a for a in ws.actions}
+    must, hover = [], 0.0
+    for ap in spot_tool.formula_aps(f):
+        if ap not in shapes and ap not in actions:
+            continue
+        if not spot_tool.implies(f, spot_tool.parse_formula(f"F {ap}")):
+            continue
+        if ap in actions:
+            hover += actions[ap].hover
+            ap = actions[ap].at
+        if ap in shapes:
+            must.append(shapes[ap])
+    return must, hover
+
+
+def _reach_bound(start, must: list) -> float:
+    """The metres no path from ``start`` visiting every shape of ``must`` flies less than:
+    the least, over the orders of visit, of the straight distances from one shape to the
+    next (each visit is a point of its shape); for more than 5 shapes, the farthest one."""
+    import shapely
+
+    p = shapely.Point(start)
+    if not must:
+        return 0.0
+    if len(must) > 5:
+        return max(float(g.distance(p)) for g in must)
+    best = math.inf
+    for order in itertools.permutations(range(len(must))):
+        d = float(must[order[0]].distance(p))
+        d += sum(float(must[a].distance(must[b])) for a, b in itertools.pairwise(order))
+        best = min(best, d)
+    return best
+
+
+def team_lower_bound(ws: Workspace) -> float:
+    """Return seconds no team plan's makespan (timed as :func:`timed_path` times it, at
+    each vehicle's ``v_cruise``, delays and way home aside) can beat: some vehicle does each
+    hard task, and whoever does task ``j`` must fly from its start to every region the task
+    must visit (:func:`_visits`) and hold the actions it must take, so the bound is the
+    largest, over hard tasks, of the least, over vehicles, of that flight's straight-line
+    time (:func:`_reach_bound`) plus the hovers. True on the real problem (obstacles only
+    lengthen a flight), and weak when one task is short next to the whole mission."""
+    out = 0.0
+    for _, formula, weight in ws.tasks:
+        if weight is not None:
+            continue
+        must, hover = _visits(ws, formula)
+        out = max(out, min(_reach_bound(m.start[:2], must) / m.vehicle.v_cruise + hover
+                           for m in ws.vehicles))
+    return out
 
 
 def _method(ws: Workspace, method: str) -> str:
@@ -547,7 +702,60 @@ def plan_team(ws: Workspace, *, method: str = "auto", home: bool = True,
         raise InputError(f"{ws.path}: spec: a team needs spec: {{hard, tasks}}")
     chosen = _method(ws, method)
     planner = _Planner(ws, plan_kwargs)
-    sets, bound = (_exact if chosen == "exact" else _scalable)(ws, planner)
+    ranked, bound = (_exact if chosen == "exact" else _scalable)(ws, planner)
+    best, failure = None, None
+    for key, sets in ranked[:CANDIDATES[chosen]]:
+        # delays only lengthen a plan: an allocation no faster before them cannot win
+        if best is not None and key[:2] >= (best[0][0], best[0][1]):
+            break
+        try:
+            team = _separated(ws, _members(ws, planner, sets, home), bound, chosen)
+        except TeamInfeasible as err:
+            failure = failure or err
+            continue
+        weight = sum(m.result.given_up_weight for m in team.members)
+        mine = (weight, team.makespan, team.total_time)
+        if best is None or mine < best[0]:
+            best = (mine, team)
+    if best is None:
+        raise failure
+    return best[1]
+
+
+def mission_word_accepted(ws: Workspace, tasks, prefix, cycle) -> dict[str, bool]:
+    """Return, for the lasso word ``prefix (cycle)^omega``, whether it satisfies the hard
+    formula ``ws.spec`` (key ``hard``) and each task (by name), by Spot, each formula on its
+    own: exact for their conjunction, the vehicle's mission, whose automaton would grow
+    as 2^n with n ``F`` tasks. ``ws`` is the team's site, ``tasks`` the names."""
+    from ltlplan.interfaces import spot as spot_tool
+
+    formulas = {"hard": ws.spec} | {n: f for n, f, _ in ws.tasks if n in tasks}
+    return {name: spot_tool.lasso_word_accepted(spot_tool.parse_formula(f), prefix, cycle,
+                                                ws.aps)
+            for name, f in formulas.items()}
+
+
+def _mission_checked(ws: Workspace, name: str, mws: Workspace, r: PlanResult,
+                     tasks: tuple[str, ...]) -> PlanResult:
+    """``r`` with ``verified["mission"]``: its path's word (the one its verification read)
+    against the vehicle's mission itself (:func:`mission_word_accepted`), not the sequenced
+    formula it was planned for.
+    A soft task given up is not asked for. Raises :class:`TeamInfeasible` when it fails."""
+    if r.verification is None or not r.verification.letters[1]:
+        return r
+    prefix, cycle = r.verification.letters  # the word the planner verified, actions in it
+    soft_kept = {n for n, _, w in ws.tasks if w is not None} & set(tasks)
+    kept = [n for n in tasks if n not in soft_kept
+            or any(s.get("name") == n and s.get("kept") for s in r.soft)]
+    ok = mission_word_accepted(ws, kept, prefix, cycle)
+    if not all(ok.values()):
+        bad = ", ".join(n for n, v in ok.items() if not v)
+        raise TeamInfeasible(f"{ws.path}: '{name}': the plan's word fails {bad}")
+    return replace(r, verified={**(r.verified or {}), "mission": ok})
+
+
+def _members(ws: Workspace, planner: _Planner, sets, home: bool) -> list[MemberPlan]:
+    """Each vehicle's plan of its task set, undelayed. Raises :class:`TeamInfeasible`."""
     members = []
     for k, (member, tasks) in enumerate(zip(ws.vehicles, sets, strict=True)):
         r = planner.result(k, tasks)
@@ -556,9 +764,10 @@ def plan_team(ws: Workspace, *, method: str = "auto", home: bool = True,
             raise TeamInfeasible(f"{ws.path}: vehicles[{k}]: '{member.name}' has no plan for "
                                  f"its tasks {', '.join(names) or '(none)'}: {r.reason}")
         mws = planner.planned(k, tasks)[0]
+        r = _mission_checked(ws, member.name, mws, r, names)
         members.append(MemberPlan(member.name, names, mws, r, 0.0,
                                   timed_path(member.name, mws, r, home=home)))
-    return _separated(ws, members, bound, chosen)
+    return members
 
 
 def _separated(ws: Workspace, members: list[MemberPlan], bound: float, method: str) -> TeamPlan:
@@ -579,4 +788,54 @@ def _separated(ws: Workspace, members: list[MemberPlan], bound: float, method: s
     makespan = max(finishes, default=0.0)
     total = float(sum(m.time_s for m in members))
     return TeamPlan(tuple(members), sep, makespan, total, closest,
-                    min(bound, makespan), method)
+                    bound, method)
+
+
+def check_team(ws: Workspace, **plan_kwargs) -> dict:
+    """Return whether a team site's tasks can be done, and by whom: ``{classification,
+    reason, vehicles: [{name, classification, reason, tasks}], tasks: [{name, vehicles}]}``.
+
+    Each vehicle's ``hard`` is planned from its own start; each task once alone (on its
+    cropped site, :func:`_cropped`), and a vehicle counts as able to do it when the legs'
+    grid (:func:`_grid_graph`) leads from its start to where the task is done; a task no
+    vehicle reaches so is planned exactly for each vehicle in turn before it is declared
+    impossible. ``infeasible`` names a hard task no vehicle can do (or a site where no
+    vehicle can fly ``hard``); a soft one is only reported."""
+    if not ws.vehicles or ws.spec is None:
+        raise InputError(f"{ws.path}: vehicles: a team check needs vehicles and spec.tasks")
+    planner = _Planner(ws, plan_kwargs)
+    vehicles = []
+    for k, m in enumerate(ws.vehicles):
+        r = planner.result(k, frozenset())
+        vehicles.append({"name": m.name, "classification": r.classification,
+                         "reason": r.reason, "tasks": []})
+    flying = [k for k, v in enumerate(vehicles) if v["classification"] != INFEASIBLE]
+    entries = []
+    for j in range(len(ws.tasks)):
+        r = planner.alone(_nearest_member(ws, j), j)
+        entries.append(_task_points(ws, j, r)[0] if r.lasso is not None and r.feasible
+                       else None)
+    known = [j for j, e in enumerate(entries) if e is not None]
+    starts = np.array([m.start[:2] for m in ws.vehicles], dtype=float)
+    metres = np.full((len(starts), len(ws.tasks)), np.inf)
+    if known:
+        metres[:, known] = _grid_metres(ws, starts, np.array([entries[j] for j in known]))
+    tasks = []
+    for j, (name, _, _) in enumerate(ws.tasks):
+        able = [k for k in flying if np.isfinite(metres[k, j])]
+        if not able:
+            able = next(([k] for k in flying if planner.result(k, frozenset({j})).feasible
+                         and planner.result(k, frozenset({j})).lasso is not None), [])
+        for k in able:
+            vehicles[k]["tasks"].append(name)
+        tasks.append({"name": name, "vehicles": [ws.vehicles[k].name for k in able]})
+    missing = [t["name"] for t, (_, _, w) in zip(tasks, ws.tasks, strict=True)
+               if not t["vehicles"] and w is None]
+    if not flying:
+        reason = "no vehicle can fly hard from its start"
+    elif missing:
+        reason = f"no vehicle can do task {', '.join(missing)}"
+    else:
+        reason = "every task can be done by some vehicle"
+    return {"classification": INFEASIBLE if missing or not flying else "feasible",
+            "reason": reason, "vehicles": vehicles, "tasks": tasks}
