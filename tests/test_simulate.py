@@ -193,8 +193,10 @@ def test_cli_simulate_exit_codes(tmp_path):
 
 # ---------------------------------------------------------------- the path follower
 
-#: Every shipped scene with its formula, and the patrol formulas of two of them.
-SHIPPED = [(str(p), None) for p in sorted(Path("workspaces").glob("*.yaml"))] + [
+#: Every shipped scene with its formula, and the patrol formulas of two of them (a team
+#: site's flight is tests/test_team_flight.py's: a trajectory file per vehicle).
+SHIPPED = [(str(p), None) for p in sorted(Path("workspaces").glob("*.yaml"))
+           if "\nvehicles:" not in p.read_text()] + [
     ("workspaces/powerline.yaml", "specs/patrol_spans.ltl"),
     ("workspaces/towers.yaml", "specs/towers_patrol.ltl")]
 
