@@ -12,7 +12,7 @@ and judged from what it wrote:
   doing every task (the baseline, planned in the same run, timed the same way), and
   against the lower bound.
 
-Sites: workspaces/team_line.yaml (3 vehicles, 9 span sides of an imported line; bar:
+Sites: workspaces/team/line.yaml (3 vehicles, 9 span sides of an imported line; bar:
 makespan <= 40 % of one vehicle's) and a generated line of 6 vehicles x 30 span sides
 (bar: the whole process under 60 s).
 
@@ -42,7 +42,7 @@ from ltlplan.paths.verify import lasso_letters
 from ltlplan.planning.team import mission_word_accepted, plan_team
 from ltlplan.workspace import load_workspace
 
-SITE = ROOT / "workspaces" / "team_line.yaml"
+SITE = ROOT / "workspaces" / "team" / "line.yaml"
 NAV_WAYPOINT = 16
 
 

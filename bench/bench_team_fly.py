@@ -14,7 +14,7 @@ A stress pair of rows flies the same plan ``--stress-runs`` times keeping
 pairs now meet in the air, and only the barriers part them (at the cost of the missions
 where a drone is pushed out of its corridor).
 
-    python bench/bench_team_fly.py [--runs 200] [--block 20] [--site workspaces/team_line.yaml]
+    python bench/bench_team_fly.py [--runs 200] [--block 20] [--site workspaces/team/line.yaml]
         [--stress-runs 20] [--stress-separation METRES]
 """
 
@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--block", type=int, default=20, help="runs flown at once (memory)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--site", default=str(ROOT / "workspaces" / "team_line.yaml"))
+    parser.add_argument("--site", default=str(ROOT / "workspaces" / "team" / "line.yaml"))
     parser.add_argument("--stress-runs", type=int, default=20)
     parser.add_argument("--stress-separation", type=float, default=None)
     args = parser.parse_args(argv)
