@@ -38,9 +38,10 @@ OUTCOME_COLORS: dict[str, str] = {
     "left_region": "#e377c2", "abandoned": "#7f7f7f", "stuck": "#8c564b",
     "timeout": "#ff7f0e", "missed_goal": "#bcbd22"}
 
-#: One colour per vehicle of a team (issue 24), in the vehicles' order, repeated past ten.
-TEAM_COLORS: tuple[str, ...] = ("#253494", "#e6550d", "#31a354", "#756bb1", "#de2d26",
-                                "#3182bd", "#636363", "#d6616b", "#8c6d31", "#17becf")
+#: One colour per vehicle of a team (issue 24), in the vehicles' order, repeated past ten;
+#: none near a scene colour (an orange track was read as a conductor).
+TEAM_COLORS: tuple[str, ...] = ("#253494", "#c51b7d", "#e6ab02", "#1f78b4", "#6a3d9a",
+                                "#000000", "#a6761d", "#66a61e", "#e31a1c", "#17becf")
 
 #: The suffixes of an inspection corridor's end parts (``span1_start`` of ``span1``).
 PART_SUFFIXES = ("_start", "_end")
