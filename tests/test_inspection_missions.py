@@ -130,7 +130,7 @@ def test_cli_writes_one_file_per_sortie_and_removes_stale_ones(tmp_path, cli):
     assert data["objective"]["kind"] == "time" and data["energy_wh"] > 0
     assert math.isclose(sum(s["energy_wh"] for s in data["sorties"]), data["energy_wh"])
     for s in data["sorties"]:
-        assert s["reserve_left_wh"] >= 0 and s["energy_wh"] <= 0.8 * 3.0
+        assert s["reserve_left_wh"] >= 0 and s["energy_wh"] <= 0.8 * 3.2
     swaps = sum(90 if s["from"] == "base" else 120 for s in data["sorties"][1:])
     assert math.isclose(data["time_s"], sum(s["time_s"] for s in data["sorties"]) + swaps)
 
@@ -149,12 +149,12 @@ def test_a_tower_no_battery_reaches_is_infeasible_naming_it(tmp_path, cli):
 def test_a_larger_pack_flies_fewer_sorties():
     data = yaml.safe_load(Path(SITE).read_text())
     counts = []
-    for energy in (6.0, 3.0):
+    for energy in (6.0, 3.2):
         data["vehicle"]["battery"]["energy_wh"] = energy
         result = plan(workspace_from_dict(data, SITE))
         counts.append(len(result.sortie_plan))
     assert counts[0] < counts[1]
-    assert load_workspace(SITE).battery.energy_wh == 3.0
+    assert load_workspace(SITE).battery.energy_wh == 3.2
 
 
 def test_sorties_flown_drain_the_battery_and_a_small_pack_is_the_battery_outcome(planned):

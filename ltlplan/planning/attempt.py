@@ -84,6 +84,9 @@ class Mission:
     #: entered ``inflate`` deep, those it only negates kept ``inflate`` away (None: the
     #: exact word, as a replan's resumed automaton is read)
     polarity: Mapping[str, int] | None = None
+    #: the search of an attempt when it is not the plain lasso search: an inspection's
+    #: (:func:`ltlplan.planning.inspection.inspection_search`), called as :func:`attempt` is
+    search: Callable | None = None
 
 
 @dataclass(frozen=True)
@@ -98,6 +101,13 @@ class Attempt:
     suffix: tuple[RunPoint, ...] = ()
     waypoints: tuple[Waypoint, ...] = ()
     verification: Verification | None = None
+    #: why there is no lasso when it is not the site's geometry (an inspection's battery)
+    blocked: str | None = None
+
+    def feasible_reason(self) -> str:
+        """The reason of a feasible plan found by this attempt."""
+        return (f"an accepting lasso exists with obstacles labelled by their safety radii "
+                f"(cost {self.lasso.cost:.4g})")
 
     @property
     def verified(self) -> bool:
@@ -148,6 +158,8 @@ def attempt(mission: Mission, planned: Workspace, grid_of: GridOf, relaxed: bool
     its optimal lasso (``backend`` names the search with safety radii, default
     :func:`backend_for`), the waypoints of its run and their verification against
     ``mission.bare``. ``progress(stage)`` is called as each stage starts."""
+    if mission.search is not None:
+        return mission.search(mission, planned, grid_of, relaxed, progress, tubed)
     what = f"{', physical radii' if relaxed else ''} at {planned.resolution:g} m"
     progress("grid" + what)
     grid = grid_of(relaxed)

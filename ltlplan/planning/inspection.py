@@ -12,12 +12,13 @@ action's AP added to the letter of its hover point: the AP holds while the actio
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ltlplan.energy.keys import Action
 from ltlplan.geometry import OBS
+from ltlplan.interfaces import spot as spot_tool
 from ltlplan.paths.verify import (
     Verification,
     lasso_letters,
@@ -25,8 +26,9 @@ from ltlplan.paths.verify import (
     word_accepted,
 )
 from ltlplan.paths.waypoints import Waypoint, run_waypoints
-from ltlplan.synth.lasso import Lasso
-from ltlplan.synth.search import find_lasso
+from ltlplan.planning.attempt import Attempt, _run_points, margin_cells
+from ltlplan.synth.lasso import Lasso, MarginLasso
+from ltlplan.synth.search import SearchStats, find_lasso
 from ltlplan.synth.sorties import (
     SWAP,
     InspectionGraph,
@@ -34,13 +36,15 @@ from ltlplan.synth.sorties import (
     Step,
     graph_of,
     search_sorties,
+    with_margin,
 )
 from ltlplan.transys.csr import Csr
-from ltlplan.transys.grid import GridTS, build_grid
+from ltlplan.transys.grid import GridTS
 from ltlplan.transys.product import Product, build_product
 from ltlplan.workspace import Workspace
 
-__all__ = ["Sortie", "inspection_run", "sortie_energy_wh"]
+__all__ = ["InspectionAttempt", "Sortie", "action_polarity",
+           "inspection_search", "result_fields", "sortie_energy_wh", "verify_sorties"]
 
 
 @dataclass(frozen=True)
@@ -117,20 +121,6 @@ def _steps_of(graph: InspectionGraph, lasso: Lasso) -> SortieLasso:
                        lasso.alpha)
 
 
-def inspection_run(ws: Workspace, planned: Workspace, automaton, polarity: dict, alpha: float,
-                   objective: str | None = None
-                   ) -> tuple[GridTS, InspectionGraph, SortieLasso | None]:
-    """Return the grid, the inspection graph and the optimal lasso (of sorties, with a
-    battery) of the site ``planned`` (radii inflated) for ``automaton``, or None."""
-    grid = build_grid(planned, polarity=polarity)
-    product = build_product(grid, automaton)
-    graph = graph_of(ws, product, objective)
-    if ws.battery is not None:
-        return grid, graph, search_sorties(graph, ws.battery.budget, alpha)
-    lasso, _, _ = find_lasso("csr", grid, automaton, alpha, product=_min_weight_edges(graph))
-    return grid, graph, None if lasso is None else _steps_of(graph, lasso)
-
-
 def _station_name(ws: Workspace, grid: GridTS, cell: int) -> str:
     if cell == grid.start and not any(s.region in grid.labels(cell) for s in ws.stations):
         return "home"
@@ -150,8 +140,10 @@ def _pieces(graph: InspectionGraph, steps: list[Step]) -> list[list[Step]]:
 
 
 def _sortie(ws: Workspace, planned: Workspace, graph: InspectionGraph, steps: list[Step],
-            index: int, phase: str) -> Sortie:
-    """The sortie flown by ``steps`` (the first its take-off state)."""
+            index: int, phase: str, relaxed: bool = False, tubed: Workspace | None = None
+            ) -> Sortie:
+    """The sortie flown by ``steps`` (the first its take-off state), simplified as any run
+    is (``relaxed``: physical radii; ``tubed``: the labels through the tube kept)."""
     grid, q_count = graph.product.grid, graph.product.num_q
     cells = [s.state // q_count for s in steps]
     xy = grid.centers(np.asarray(cells))
@@ -162,10 +154,10 @@ def _sortie(ws: Workspace, planned: Workspace, graph: InspectionGraph, steps: li
     wps: list[Waypoint] = []
     index_of: dict[int, int] = {0: 0}  # anchor step -> its waypoint
     for a, b in itertools.pairwise(anchors):
-        simplified = run_waypoints(planned, points[a:b + 1], [])
-        if wps and simplified and (simplified[0].x, simplified[0].y) == (wps[-1].x, wps[-1].y):
-            simplified = simplified[1:]
-        wps.extend(Waypoint(w.x, w.y, w.labels, phase) for w in simplified)
+        simplified = run_waypoints(planned, points[a:b + 1], [], relaxed, tubed)
+        for w in simplified:  # a repeat in place is one waypoint (a file's legs are moves)
+            if not wps or (w.x, w.y) != (wps[-1].x, wps[-1].y):
+                wps.append(Waypoint(w.x, w.y, w.labels, phase))
         index_of[b] = len(wps) - 1
     if not wps:  # a sortie of one point: a take-off and a landing in place
         wps = [Waypoint(points[0][0], points[0][1], points[0][2], phase)]
@@ -180,57 +172,111 @@ def _sortie(ws: Workspace, planned: Workspace, graph: InspectionGraph, steps: li
                   float(graph.metres[vias].sum()), energy, left, phase)
 
 
-def sorties_of(ws: Workspace, planned: Workspace, graph: InspectionGraph, run: SortieLasso
-               ) -> list[Sortie]:
+def sorties_of(ws: Workspace, planned: Workspace, graph: InspectionGraph, run: SortieLasso,
+               relaxed: bool = False, tubed: Workspace | None = None) -> list[Sortie]:
     """Return the sorties of a run: the prefix's, then the cycle's (flown once)."""
     out: list[Sortie] = []
     for phase, steps in (("prefix", list(run.prefix)), ("suffix", list(run.cycle))):
         for piece in _pieces(graph, steps):
             if phase == "suffix" and len(piece) == 1 and out:
                 continue
-            out.append(_sortie(ws, planned, graph, piece, len(out) + 1, phase))
+            out.append(_sortie(ws, planned, graph, piece, len(out) + 1, phase, relaxed,
+                               tubed))
     return [s for s in out if len(s.waypoints) > 1 or len(out) == 1]
 
 
-def _letters(ws: Workspace, sorties: list[Sortie]) -> list:
+def _letters(ws: Workspace, sorties: list[Sortie], relaxed: bool = False) -> list:
     """The continuous word of the sorties flown in turn, segment by segment between hover
-    points, each action's AP added to its hover point's letter (held while it is done)."""
+    points, each action's AP added to its hover point's letter (held while it is done);
+    ``relaxed``: read with physical radii."""
     letters: list = []
     for s in sorties:
         at = dict(s.actions)
         pts = [(w.x, w.y) for w in s.waypoints]
-        here = lasso_letters(ws, pts[0], [], [pts[0]])[1][0]
+        here = lasso_letters(ws, pts[0], [], [pts[0]], relaxed)[1][0]
         letters.append(here)
         if 0 in at:
             letters.extend([here | {at[0].name}, here])
         for a, b in itertools.pairwise(sorted({0, len(pts) - 1, *at})):
-            pre, cyc = lasso_letters(ws, pts[a], pts[a + 1:b], [pts[b]])
+            pre, cyc = lasso_letters(ws, pts[a], pts[a + 1:b], [pts[b]], relaxed)
             letters.extend([*pre, cyc[0]])
             if b in at:
                 letters.extend([cyc[0] | {at[b].name}, cyc[0]])
     return letters
 
 
+def action_polarity(ws: Workspace, polarity: dict[str, int]) -> dict[str, int]:
+    """Return the formula's ``polarity`` with each action's region read as its action's AP
+    is (an action the formula asks for is done inside its region, so the region is asserted
+    and entered the tube deep; one it forbids keeps the region's own reading).
+
+    >>> from types import SimpleNamespace as S
+    >>> action_polarity(S(actions=[S(name="p", at="v")]), {"p": 1})
+    {'p': 1, 'v': 1}
+    """
+    out = dict(polarity)
+    for action in ws.actions:
+        sign = polarity.get(action.name)
+        if sign == 1 and out.get(action.at, 1) == 1:
+            out[action.at] = 1
+    return out
+
+
+def _shallow_actions(ws: Workspace, sorties: list[Sortie], tube: float) -> tuple[str, ...]:
+    """The regions of actions performed at a hover point that is not ``tube`` deep inside
+    them (a hover a drift of the tube would take out of its region)."""
+    if tube <= 0:
+        return ()
+    from ltlplan.geometry.labels import shrunk_shape
+
+    regions = {r.name: r for r in ws.regions}
+    out = set()
+    for s in sorties:
+        for k, action in s.actions:
+            deep = shrunk_shape(regions[action.at], tube)
+            w = s.waypoints[k]
+            if deep.geometry.is_empty or not deep.contains(np.array([[w.x, w.y]])).all():
+                out.add(action.at)
+    return tuple(sorted(out))
+
+
 def verify_sorties(ws: Workspace, formula, sorties: list[Sortie], required: float,
-                   exempt: frozenset[str]) -> Verification:
+                   exempt: frozenset[str], relaxed: bool = False, tube: float = 0.0,
+                   polarity: dict[str, int] | None = None) -> Verification:
     """Return the :class:`Verification` of the sorties as flown: the word of the prefix's
     sorties then the cycle's forever (a plan that ends landed repeats its landing's letter),
-    and the clearance of every leg."""
+    and the clearance of every leg; ``relaxed``: with physical radii. With a ``tube`` and the
+    formula's ``polarity`` the word is the robust one, as :func:`~ltlplan.paths.verify.
+    verify_lasso` reads a plan's: asserted regions read the tube deep, each entered that
+    deep, and every hover point the tube deep inside its action's region."""
     from dataclasses import replace
 
+    from ltlplan.geometry import tube_regions
+    from ltlplan.paths.verify import margin_entries, region_depths, shallow_regions
+
+    polarity = dict(polarity or {})
+    read = ws if tube <= 0 else replace(ws, regions=tube_regions(ws.regions, polarity, tube))
     prefix = [s for s in sorties if s.phase == "prefix"]
     cycle = [s for s in sorties if s.phase == "suffix"]
-    pre = _letters(ws, prefix)
-    cyc = _letters(ws, cycle) if cycle else pre[-1:]
+    pre = _letters(read, prefix, relaxed)
+    cyc = _letters(read, cycle, relaxed) if cycle else pre[-1:]
     word = word_accepted(formula, pre, cyc, ws.aps)
     kept = tuple(o for o in ws.obstacles if o.name not in exempt)
     path = [(w.x, w.y) for s in sorties for w in s.waypoints]
+    loop = [(w.x, w.y) for s in cycle for w in s.waypoints] or path[-1:]
+    shallow = tuple(sorted({*shallow_regions(ws, path[0], path[1:len(path) - len(loop)],
+                                             loop, (pre, cyc), polarity, tube),
+                            *_shallow_actions(ws, sorties, tube)}))
     clear = path_clearance(replace(ws, obstacles=kept) if exempt else ws, path)
+    name, leg = ((clear.physical_obstacle, clear.physical_leg) if relaxed
+                 else (clear.obstacle, clear.leg))
     lines = {o.name for o in ws.obstacles if o.is_line}
     return Verification(word=word, clearance=clear.value, physical_clearance=clear.physical,
-                        nearest=clear.obstacle, leg=clear.leg, required=required,
+                        nearest=name, leg=leg, required=required,
                         letters=(tuple(pre), tuple(cyc)), path=tuple(path),
-                        nearest_is_line=clear.obstacle in lines)
+                        margins=tuple(margin_entries(ws, path)), relaxed=relaxed,
+                        nearest_is_line=name in lines, tube=float(tube),
+                        aps=region_depths(ws, path, polarity), shallow=shallow)
 
 
 def _station_distances(graph: InspectionGraph) -> np.ndarray:
@@ -294,70 +340,135 @@ def battery_reason(ws: Workspace, graph: InspectionGraph, formula_aps) -> str:
 UNITS = {"length": "m", "time": "s", "energy": "Wh"}
 
 
-def plan_inspection(ws: Workspace, planned: Workspace, spec, automaton, polarity: dict,
-                    alpha: float, inflate: float, targets: frozenset[str],
-                    warnings: list[str], objective: str | None, extra: dict):
-    """Return the :class:`~ltlplan.planning.result.PlanResult` of an inspection: the optimal
-    lasso (of sorties, with a battery) by ``objective`` (default the workspace's), verified,
-    or infeasible naming why. ``extra`` holds the result's fields the caller computed
-    (timings, rho, tube)."""
-    import time
+@dataclass(frozen=True)
+class InspectionAttempt(Attempt):
+    """An :class:`~ltlplan.planning.attempt.Attempt` of an inspection: also its graph, its
+    run (of sorties, with a battery) and the sorties, and, when no run exists within the
+    battery though one does without it, why (:func:`battery_reason`)."""
 
-    from ltlplan.interfaces import spot as spot_tool
-    from ltlplan.planning.attempt import _run_points
-    from ltlplan.planning.result import FEASIBLE, INFEASIBLE, PlanResult
+    graph: InspectionGraph | None = None
+    run: SortieLasso | None = None
+    sorties: tuple[Sortie, ...] = ()
+    objective: str = "time"
 
-    t0 = time.perf_counter()
-    kind = objective or ws.objective_kind
-    grid, graph, run = inspection_run(ws, planned, automaton, polarity, alpha, kind)
-    q = automaton.num_states
-    common = {"warnings": tuple(warnings), "formula": str(spec.formula),
-                  "alpha": float(alpha), "relaxed": False, "automaton": automaton.summary(),
-                  "aps": tuple(ws.aps),
-                  "product": {"states": graph.n, "edges": len(graph.dst)},
-                  "grid": {"nx": grid.nx, "ny": grid.ny, "cells": grid.num_cells,
-                        "cells_kept": grid.cells_kept, "resolution": grid.resolution,
-                        "connectivity": len(grid.moves) - 1},
-                  "grid_ts": grid, "buchi": automaton, "workspace": ws, "spec": spec,
-                  "inflate": inflate,
-                  "rho": extra["rho"], "tube": extra["tube"],
-                  "timings": {**extra["timings"], "search": time.perf_counter() - t0}}
-    if run is None:
-        aps = set(spot_tool.formula_aps(spec.formula))
-        reason = (battery_reason(ws, graph, aps) if ws.battery is not None
-                  else "no accepting run of the product with the actions exists")
-        return PlanResult(classification=INFEASIBLE, reason=reason, prefix_cost=None,
-                          suffix_cost=None, prefix=(), suffix=(), waypoints=(),
-                          objective={"kind": kind, "value": None, "unit": UNITS[kind]},
-                          **common)
-    sorties = sorties_of(ws, planned, graph, run)
+    def feasible_reason(self) -> str:
+        n, kind = len(self.sorties), self.objective
+        value = f"{kind} {self.run.cost:.4g} {UNITS[kind]}"
+        if self.graph is not None and self.sorties and self.sorties[0].reserve_left_wh is not None:
+            return (f"an accepting lasso of {n} sortie{'s' * (n != 1)} exists within the "
+                    f"battery, obstacles labelled by their safety radii ({value})")
+        return ("an accepting lasso exists with the actions, obstacles labelled by their "
+                f"safety radii ({value})")
+
+
+def _lasso_of(graph: InspectionGraph, run: SortieLasso, relaxed: bool) -> Lasso:
+    """The plain lasso of a run (product states; costs in metres, as JSON ``cost`` reads)."""
     metres = [float(graph.metres[[s.via for s in part[1:] if s.via >= 0]].sum())
               for part in (run.prefix, run.cycle)]
-    pre_states = [s.state for s in run.prefix]
-    cyc_states = [s.state for s in run.cycle[:-1]] if run.cycle else pre_states[-1:]
-    lasso = Lasso(tuple(pre_states[:-1]) if not run.cycle else tuple(pre_states),
-                  tuple(cyc_states), metres[0], metres[1], float(alpha))
-    verification = verify_sorties(ws, spec.formula, sorties, inflate, targets)
-    waypoints = tuple(w for s in sorties for w in s.waypoints)
-    swaps = sum(graph.swap_s[s.state // q] for s in (*run.prefix, *run.cycle)
-                if s.via == SWAP)
-    energy = None if ws.power is None else float(sum(s.energy_wh for s in sorties))
-    if not verification.ok:
-        warnings = [*warnings, ("the plan does not verify in continuous space: "
-                    f"{verification.message()}")]
-    n = len(sorties)
-    reason = (f"an accepting lasso of {n} sortie{'s' * (n != 1)} exists within the battery "
-              f"({kind} {run.cost:.4g} {UNITS[kind]})" if ws.battery is not None else
-              f"an accepting lasso exists with the actions ({kind} {run.cost:.4g} "
-              f"{UNITS[kind]})")
-    return PlanResult(
-        classification=FEASIBLE, reason=reason, prefix_cost=metres[0],
-        suffix_cost=metres[1],
-        prefix=_run_points(planned, grid, q, lasso.prefix, False),
-        suffix=_run_points(planned, grid, q, lasso.suffix, False), waypoints=waypoints,
-        lasso=lasso, verification=verification, verified=verification.to_dict(),
-        objective={"kind": kind, "value": float(run.cost), "unit": UNITS[kind]},
-        length_m=float(sum(s.metres for s in sorties)),
-        time_s=float(sum(s.time_s for s in sorties) + swaps), energy_wh=energy,
-        sortie_plan=tuple(sorties) if ws.battery is not None else (),
-        **{**common, "warnings": tuple(warnings)})
+    pre = [s.state for s in run.prefix]
+    cyc = [s.state for s in run.cycle[:-1]] if run.cycle else pre[-1:]
+    prefix = tuple(pre) if run.cycle else tuple(pre[:-1])
+    if relaxed:
+        return MarginLasso(prefix, tuple(cyc), metres[0], metres[1], float(run.alpha),
+                           run.prefix_margin, run.cycle_margin)
+    return Lasso(prefix, tuple(cyc), metres[0], metres[1], float(run.alpha))
+
+
+def _run(mission, graph: InspectionGraph, margin: np.ndarray | None) -> SortieLasso | None:
+    """The optimal run of the graph: of sorties with a battery, else a plain lasso (by the
+    lexicographic search when ``margin`` cells are given)."""
+    ws = mission.bare
+    if ws.battery is not None:
+        if margin is not None:
+            graph = with_margin(graph, margin)
+        return search_sorties(graph, ws.battery.budget, mission.alpha)
+    grid, product = graph.product.grid, _min_weight_edges(graph)
+    if margin is None:
+        lasso, _, _ = find_lasso("csr", grid, mission.automaton, mission.alpha,
+                                 product=product)
+        return None if lasso is None else _steps_of(graph, lasso)
+    lasso, _, _ = find_lasso("lexicographic", grid, mission.automaton, mission.alpha,
+                             product=product, margin=margin)
+    if lasso is None:
+        return None
+    # the lexicographic search weighs margins by the objective's weights: metres again
+    scale = 1.0 if graph.objective == "length" else ws.vehicle.v_cruise
+    if graph.objective == "energy":
+        scale = 1.0 / ws.power.move_wh(1.0, ws.vehicle.v_cruise)
+    steps = _steps_of(graph, lasso)
+    from dataclasses import replace
+    return replace(steps, prefix_margin=lasso.prefix_margin * scale,
+                   cycle_margin=lasso.suffix_margin * scale)
+
+
+def inspection_search(objective: str):
+    """Return the search of an inspection attempt by ``objective``, as
+    :attr:`~ltlplan.planning.attempt.Mission.search` takes it: the grid, the product with
+    the actions, its optimal run (:func:`_run`; with physical radii, the least margin length
+    first), the sorties and their verification against the bare site (the robust word of
+    the mission's tube and polarity)."""
+
+    def search(mission, planned: Workspace, grid_of, relaxed: bool, progress,
+               tubed: Workspace | None = None) -> InspectionAttempt:
+        what = f"{', physical radii' if relaxed else ''} at {planned.resolution:g} m"
+        progress("grid" + what)
+        grid = grid_of(relaxed)
+        margin = None
+        if relaxed:
+            kept_away = [o.name for o in planned.obstacles if o.name not in mission.targets]
+            margin = margin_cells(grid_of(False), grid, kept_away)
+        progress("search" + what)
+        product = build_product(grid, mission.automaton)
+        graph = graph_of(mission.bare, product, objective)
+        stats = SearchStats(graph.n, int(np.asarray(product.buchi.accepting).sum()), 0)
+        run = _run(mission, graph, margin)
+        base = {"graph": graph, "objective": objective}
+        if run is None:
+            blocked = None
+            if mission.bare.battery is not None:
+                free = replace(mission, bare=replace(mission.bare, battery=None))
+                if _run(free, graph, margin) is not None:
+                    blocked = battery_reason(mission.bare, graph, set(
+                        spot_tool.formula_aps(mission.formula)))
+            return InspectionAttempt(grid, product, None, stats, blocked=blocked, **base)
+        progress("waypoints")
+        sorties = sorties_of(mission.bare, planned, graph, run, relaxed, tubed)
+        lasso = _lasso_of(graph, run, relaxed)
+        q = mission.automaton.num_states
+        progress("verification")
+        tube = mission.inflate if mission.polarity is not None else 0.0
+        verification = verify_sorties(mission.bare, mission.formula, sorties,
+                                      mission.inflate, mission.targets, relaxed, tube,
+                                      mission.polarity)
+        return InspectionAttempt(
+            grid, product, lasso, stats, _run_points(planned, grid, q, lasso.prefix, relaxed),
+            _run_points(planned, grid, q, lasso.suffix, relaxed),
+            tuple(w for s in sorties for w in s.waypoints), verification, run=run,
+            sorties=tuple(sorties), **base)
+
+    return search
+
+
+def result_fields(ws: Workspace, chosen, classification: str) -> dict:
+    """Return the :class:`~ltlplan.planning.result.PlanResult` fields an inspection adds to
+    the plan of its ``chosen`` attempt: the objective's value, metres, seconds (flight,
+    hovers and swaps), Wh and the sorties (with a battery), and its product's size."""
+    from ltlplan.planning.result import INFEASIBLE
+
+    kind = chosen.objective if isinstance(chosen, InspectionAttempt) else ws.objective_kind
+    graph = getattr(chosen, "graph", None)
+    out = {"objective": {"kind": kind, "value": None, "unit": UNITS[kind]}}
+    if graph is not None:
+        out["product"] = {"states": graph.n, "edges": len(graph.dst)}
+    run = getattr(chosen, "run", None)
+    if run is None or classification == INFEASIBLE:
+        return out
+    q = graph.product.num_q
+    sorties = chosen.sorties
+    swaps = sum(graph.swap_s[s.state // q] for s in (*run.prefix, *run.cycle) if s.via == SWAP)
+    out["objective"]["value"] = float(run.cost)
+    return {**out, "length_m": float(sum(s.metres for s in sorties)),
+            "time_s": float(sum(s.time_s for s in sorties) + swaps),
+            "energy_wh": None if ws.power is None else float(sum(s.energy_wh
+                                                                 for s in sorties)),
+            "sortie_plan": tuple(sorties) if ws.battery is not None else ()}

@@ -70,22 +70,37 @@ class _Site:
     targets: frozenset[str] = frozenset()
     #: the regions as the robust labels read them (:func:`tube_regions`, by ``inflate``)
     regions: tuple = ()
+    #: an inspection's objective (issue 21: its attempts search the product with actions
+    #: and a battery, :mod:`ltlplan.planning.inspection`); None for a plain plan
+    inspection: str | None = None
 
     @property
     def mission(self) -> Mission:
+        search = None
+        if self.inspection is not None:
+            from ltlplan.planning.inspection import inspection_search  # loads numba
+
+            search = inspection_search(self.inspection)
         return Mission(self.bare, self.spec.formula, self.automaton, self.alpha, self.inflate,
-                       self.targets, self.polarity)
+                       self.targets, self.polarity, search)
 
 
 def _site(ws: Workspace, spec: Spec, automaton: Automaton, alpha: float,
-          margins: robustness.Margins, max_memory: int | None) -> _Site:
+          margins: robustness.Margins, max_memory: int | None,
+          inspection: str | None = None) -> _Site:
     """The site of one plan: obstacles grown by the inflations (``margins``), the regions
-    the formula reads seen through the tube (the safety inflation)."""
+    the formula reads seen through the tube (the safety inflation; an inspection's action
+    regions as their actions are read)."""
     polarity = spot_tool.polarities(spec.formula)
+    if inspection is not None:
+        from ltlplan.planning.inspection import action_polarity
+
+        polarity = action_polarity(ws, polarity)
     targets = targets_of(ws.obstacles, polarity)
     planned = robustness.inflated(ws, margins.inflate, keep=targets, hard=margins.inflate_hard)
     return _Site(ws, planned, spec, automaton, polarity, float(alpha), margins.inflate,
-                 max_memory, targets, tube_regions(ws.regions, polarity, margins.inflate))
+                 max_memory, targets, tube_regions(ws.regions, polarity, margins.inflate),
+                 inspection)
 
 
 def _attempt(site: _Site, ws: Workspace, relaxed: bool, progress: Progress,
@@ -210,7 +225,8 @@ def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[Attempt, _Re
                 refined = replace(refined, hopeful=False)
                 break
             try:
-                check_resources(ws, site.automaton.num_states, site.max_memory, relaxed)
+                check_resources(ws, site.automaton.num_states, site.max_memory, relaxed,
+                                inspection=site.inspection is not None)
             except InputError as exc:
                 refined = replace(refined, stop=str(exc))
                 break
@@ -324,6 +340,8 @@ def _infeasible_reason(site: _Site, chosen: Attempt, safe: Attempt, refined: _Re
     blocker = continuous_blocker(ws, site.spec, True, site.targets)
     if blocker is not None:
         return blocker
+    if chosen.blocked or safe.blocked:  # the geometry allows a plan: the battery does not
+        return (chosen.blocked or safe.blocked) + _memory_note(refined)
     finest = refined.finest
     if refined.hopeful:
         ws = replace(ws, resolution=finest, labels="center")
@@ -342,8 +360,7 @@ def _infeasible_reason(site: _Site, chosen: Attempt, safe: Attempt, refined: _Re
 def _reason(site: _Site, classification: str, chosen: Attempt, safe: Attempt,
             refined: _Refined, warned: bool, progress: Progress) -> str:
     if classification == FEASIBLE:
-        return (f"an accepting lasso exists with obstacles labelled by their safety radii "
-                f"(cost {chosen.lasso.cost:.4g})")
+        return chosen.feasible_reason()
     if classification == POSSIBLY_FEASIBLE:
         margins = chosen.verification.margins
         if margins:
@@ -405,20 +422,6 @@ def _flight_length(ws: Workspace, attempt: Attempt, laps: int) -> float | None:
     return LassoPath.of(attempt.waypoints, ws.start[:2], laps).length()
 
 
-def _inspection(site: _Site, warnings: list[str], objective: str | None, rho: float,
-                t_translate: float, t0: float) -> PlanResult:
-    """The plan of an inspection (:mod:`ltlplan.planning.inspection`) on ``site``, whose
-    margins hold ``rho``."""
-    ws = site.bare
-    from ltlplan.planning import inspection  # compiled search: loaded by inspections only
-
-    return inspection.plan_inspection(
-        ws, site.planned, site.spec, site.automaton, site.polarity, site.alpha, site.inflate,
-        site.targets, warnings, objective,
-        {"rho": rho, "tube": rho / ws.controller.alpha,
-         "timings": {"translate": t_translate, "total": time.perf_counter() - t0}})
-
-
 def plan(
     workspace: Workspace | str | Path,
     formula: str | None = None,
@@ -467,12 +470,12 @@ def plan(
     t1 = time.perf_counter()
     automaton = buchi(spec.formula)
     t_translate = time.perf_counter() - t1
-    check_resources(ws, automaton.num_states, max_memory)
+    # issue 21: actions, battery, objective: the same search classes, on the product with them
+    inspection = (objective or ws.objective_kind) if ws.is_inspection(objective) else None
+    check_resources(ws, automaton.num_states, max_memory, inspection=inspection is not None)
     t2 = time.perf_counter()
     progress = progress or silent
-    site = _site(ws, spec, automaton, alpha, margins, max_memory)
-    if ws.is_inspection(objective):  # issue 21: actions, battery, objective
-        return _inspection(site, warnings, objective, margins.rho, t_translate, t0)
+    site = _site(ws, spec, automaton, alpha, margins, max_memory, inspection)
     searched = list(warnings)
     classification, reason, chosen = _found(site, searched, progress, margins.rho)
     length = _flight_length(ws, chosen, laps)
@@ -480,7 +483,7 @@ def plan(
     if longer is not None and longer.horizon > margins.horizon:
         # the flight outlasts the horizon its margins were derived for: plan for its own
         margins, site, searched = longer, _site(ws, spec, automaton, alpha, longer,
-                                                max_memory), list(warnings)
+                                                max_memory, inspection), list(warnings)
         classification, reason, chosen = _found(site, searched, progress, margins.rho)
     warnings = searched
     t_search = time.perf_counter() - t2
@@ -500,6 +503,13 @@ def _result(site: _Site, chosen: Attempt, classification: str, reason: str,
     if verification is not None and not verification.ok and ws.labels != "center":
         warnings.append(f"the plan does not verify in continuous space: {verification.message()}")
     classification, reason, soft_json = soft_verdict(classification, reason, selection)
+    extra = {}
+    if site.inspection is not None:
+        from ltlplan.planning.inspection import result_fields
+
+        extra = result_fields(ws, chosen, classification)
+    stats = {**_stats(site.automaton, chosen.product, chosen.stats, chosen.grid),
+             **{k: extra.pop(k) for k in ("product",) if k in extra}}
     return PlanResult(
         classification=classification, reason=reason, warnings=tuple(warnings),
         formula=str(spec.formula), alpha=site.alpha, relaxed=relaxed,
@@ -507,14 +517,13 @@ def _result(site: _Site, chosen: Attempt, classification: str, reason: str,
         suffix_cost=None if lasso is None else lasso.suffix_cost,
         prefix=chosen.prefix if lasso else (), suffix=chosen.suffix if lasso else (),
         waypoints=chosen.waypoints if lasso else (),
-        **_stats(site.automaton, chosen.product, chosen.stats, chosen.grid),
-        timings=timings,
+        **stats, timings=timings,
         aps=tuple(ws.aps), lasso=lasso, product_graph=chosen.product, grid_ts=chosen.grid,
         buchi=site.automaton, workspace=ws, spec=spec,
         verified=None if verification is None else verification.to_dict(),
         inflate=margins.inflate, rho=margins.rho, tube=margins.rho / ws.controller.alpha,
         inflate_hard=margins.inflate_hard, rho_hard=margins.rho_hard, horizon=margins.horizon,
-        verification=verification, soft=soft_json,
+        verification=verification, soft=soft_json, **extra,
     )
 
 

@@ -26,6 +26,14 @@ _BYTES_PER_EDGE = 24  # CSR index and weight, twice (the reversed graph of the c
 _BYTES_PER_STATE = 32  # distances and predecessors of the searches
 #: label ids (int32), the search's copy of them, the marks of label unions and of the mask
 _IMPLICIT_BYTES_PER_CELL = 16
+#: an inspection's edge arrays (:class:`~ltlplan.synth.sorties.InspectionGraph`: target,
+#: metres, seconds, Wh, quanta, weight, action, margin, 8 bytes each) and the sorting and
+#: source arrays built with them (three more)
+_INSPECTION_BYTES_PER_EDGE = 88
+#: the sortie search's labels per product state (seven 8-byte fields and a 32-byte heap
+#: entry per label; labels pushed per state, measured on ``bench/bench_inspection.py``'s
+#: line: at most 4, and arrays grown by doubling: 8)
+_LABEL_BYTES_PER_STATE = 8 * 88
 
 #: Product states (cells x automaton states) from which the planner runs the compiled
 #: implicit search: below, building the CSR product is cheaper than loading the kernels.
@@ -47,16 +55,25 @@ def _state_bytes(num_q: int, cells: int) -> int:
     return 3 * (8 + (4 if num_q * cells < 2**31 - 1 else 8))
 
 
-def estimate_bytes(cells: int, num_q: int, connectivity: int, relaxed: bool = False) -> int:
+def estimate_bytes(cells: int, num_q: int, connectivity: int, relaxed: bool = False,
+                   inspection: bool = False) -> int:
     """Return the estimated peak memory of planning on ``cells`` cells (bytes), by the
-    search the planner will use there (:func:`uses_implicit`).
+    search the planner will use there (:func:`uses_implicit`); an ``inspection`` (issue 21)
+    always builds the CSR product and adds its per-edge costs and the labels of the sortie
+    search (:data:`_INSPECTION_BYTES_PER_EDGE`, :data:`_LABEL_BYTES_PER_STATE`).
 
     >>> round(estimate_bytes(10**6, 4, 8, relaxed=True) / 2**30, 2)  # CSR
     0.98
     >>> round(estimate_bytes(10**6, 4, 8) / 2**30, 2)  # implicit
     0.15
+    >>> round(estimate_bytes(10**6, 4, 8, inspection=True) / 2**30, 2)  # and the sorties'
+    6.56
     """
     states = cells * num_q
+    if inspection:
+        return (estimate_bytes(cells, num_q, connectivity, True)
+                + states * (connectivity + 1) * _INSPECTION_BYTES_PER_EDGE
+                + states * _LABEL_BYTES_PER_STATE)
     if uses_implicit(cells, num_q, relaxed):
         return cells * _IMPLICIT_BYTES_PER_CELL + states * _state_bytes(num_q, cells)
     return (cells * _BYTES_PER_CELL + states * (connectivity + 1) * _BYTES_PER_EDGE
@@ -85,7 +102,8 @@ def _common_divisor(a: float, b: float) -> Fraction:
 
 
 def finest_fitting_resolution(ws: Workspace, num_q: int, budget: int,
-                              relaxed: bool = False) -> float | None:
+                              relaxed: bool = False, inspection: bool = False
+                              ) -> float | None:
     """Return the finest resolution that divides both extents of the bounds and whose plan
     fits in ``budget`` bytes, or None when not even the coarsest such grid fits.
 
@@ -102,14 +120,15 @@ def finest_fitting_resolution(ws: Workspace, num_q: int, budget: int,
 
     def fits(res: float) -> bool:
         cells = round(ex / res) * round(ey / res)
-        return estimate_bytes(cells, num_q, ws.connectivity, relaxed) <= budget
+        return estimate_bytes(cells, num_q, ws.connectivity, relaxed, inspection) <= budget
 
     def divides(res: float) -> bool:
         return all(abs(e / res - round(e / res)) < 1e-9 * max(1.0, e / res) for e in (ex, ey))
 
     # no finer than the cheaper search's bytes per cell allow
-    per_cell = min(estimate_bytes(1, num_q, ws.connectivity, True),
-                   _IMPLICIT_BYTES_PER_CELL + num_q * _state_bytes(num_q, 1))
+    per_cell = (estimate_bytes(1, num_q, ws.connectivity, inspection=True) if inspection
+                else min(estimate_bytes(1, num_q, ws.connectivity, True),
+                         _IMPLICIT_BYTES_PER_CELL + num_q * _state_bytes(num_q, 1)))
     finest = math.sqrt(ex * ey * per_cell / budget)
     # a round number (1, 2, 2.5 or 5 times a power of ten) when one divides the bounds
     for exponent in range(math.floor(math.log10(finest)), math.ceil(math.log10(max(ex, ey))) + 1):
@@ -131,20 +150,23 @@ QUICK_STATES = 4_000_000
 
 
 def check_resources(ws: Workspace, num_q: int, max_memory: int | None = None,
-                    relaxed: bool = False) -> None:
+                    relaxed: bool = False, inspection: bool = False) -> None:
     """Raise InputError, naming the grid and a resolution that fits and plans in seconds
     (:data:`QUICK_STATES`), when planning ``ws`` with an automaton of ``num_q`` states needs
     more memory than there is (by the search the planner uses there; ``relaxed``: the
-    relaxed search's CSR product)."""
+    relaxed search's CSR product; ``inspection``: the product with actions, its costs and
+    the sortie search's labels)."""
     nx, ny = ws.shape
     cells = nx * ny
-    need = estimate_bytes(cells, num_q, ws.connectivity, relaxed)
+    need = estimate_bytes(cells, num_q, ws.connectivity, relaxed, inspection)
     budget = available_bytes() if max_memory is None else max_memory
     if need <= budget:
         return
-    quick_bytes = estimate_bytes(max(1, QUICK_STATES // num_q), num_q, ws.connectivity, relaxed)
-    fit = finest_fitting_resolution(ws, num_q, budget, relaxed)
-    quick = finest_fitting_resolution(ws, num_q, min(budget, quick_bytes), relaxed) or fit
+    quick_bytes = estimate_bytes(max(1, QUICK_STATES // num_q), num_q, ws.connectivity, relaxed,
+                                 inspection)
+    fit = finest_fitting_resolution(ws, num_q, budget, relaxed, inspection)
+    quick = finest_fitting_resolution(ws, num_q, min(budget, quick_bytes), relaxed,
+                                      inspection) or fit
     if fit is None:
         advice = "no resolution that divides the bounds fits"
     else:

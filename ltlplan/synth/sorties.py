@@ -41,8 +41,12 @@ from ltlplan.energy.power import Battery, PowerModel
 from ltlplan.geometry.compiled import JIT_OPTIONS
 from ltlplan.transys.product import Product
 
-__all__ = ["InspectionGraph", "SortieLasso", "Step", "inspection_graph", "landed_loops",
-           "search_sorties"]
+__all__ = ["MARGIN_QUANTUM", "InspectionGraph", "SortieLasso", "Step", "inspection_graph",
+           "landed_loops", "search_sorties", "with_margin"]
+
+#: The margin length's quantum (metres): margin lengths are summed as whole micrometres, so
+#: that sums of the same moves in another order are equal (ties are exact).
+MARGIN_QUANTUM = 1e-6
 
 #: ``via`` of a step that swaps the battery at a station (no edge of the graph).
 SWAP = -1
@@ -66,6 +70,10 @@ class InspectionGraph:
     action: np.ndarray
     swap_s: np.ndarray
     objective: str
+    #: per edge its margin length in whole micrometres (its metres, rounded up, where the
+    #: cell it leaves lies in a safety margin: the physical-radii search's first criterion;
+    #: None: no margin, every edge 0)
+    margin: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -145,6 +153,20 @@ def inspection_graph(product: Product, actions, region_cells: dict[str, np.ndarr
                            swaps, objective)
 
 
+def with_margin(graph: InspectionGraph, cells: np.ndarray) -> InspectionGraph:
+    """Return ``graph`` with each move's margin length: its metres (in whole
+    :data:`MARGIN_QUANTUM`, rounded up) where the cell it leaves is in ``cells`` (a bool per
+    grid cell), else 0; actions and hovers have none. The label search then minimises the
+    margin length first, then the objective, lexicographically (as
+    :mod:`ltlplan.synth.lexicographic` does for plans without a battery)."""
+    from dataclasses import replace
+
+    inside = np.asarray(cells, dtype=bool)[graph.src() // graph.product.num_q]
+    moving = (graph.action < 0) & inside
+    quanta = np.where(moving, np.ceil(graph.metres / MARGIN_QUANTUM - 1e-6), 0)
+    return replace(graph, margin=quanta.astype(np.int64))
+
+
 def landed_loops(graph: InspectionGraph) -> np.ndarray:
     """Return a bool per product state: a station cell where staying landed forever is an
     accepting run (the stutter edges of that cell reach an accepting state on a cycle)."""
@@ -188,10 +210,18 @@ class SortieLasso:
     prefix_cost: float
     cycle_cost: float
     alpha: float
+    #: the margin length (metres) of each part: 0 unless searched with margins
+    prefix_margin: float = 0.0
+    cycle_margin: float = 0.0
 
     @property
     def cost(self) -> float:
         return self.prefix_cost + self.alpha * self.cycle_cost
+
+    @property
+    def margin_length(self) -> float:
+        """The margin length of prefix + alpha * cycle (metres)."""
+        return self.prefix_margin + self.alpha * self.cycle_margin
 
 
 @njit(**JIT_OPTIONS)
@@ -202,14 +232,16 @@ def _grow(arr, cap):
 
 
 @njit(**JIT_OPTIONS)
-def _label_kernel(indptr, dst, weight, quanta, swap_w, swap_ok, accepting, q_count, budget,
-                  flagged, source, source_flag, source_cost, source_via, target, limit, stop):
+def _label_kernel(indptr, dst, weight, quanta, margin, swap_w, swap_ok, accepting, q_count,
+                  budget, flagged, source, source_flag, source_cost, source_via, target,
+                  limit_m, limit, stop):
     """The label-setting search (see the module's docstring) from one source label; returns
-    the labels (state, flag, cost, energy, parent, via), the first label kept per key (state,
-    or state * 2 + flag when ``flagged``), and the least way into ``target`` with the flag
-    set (cost, label, edge), which stops the search once no label can beat it. The search
-    also stops once it keeps a label at a state ``stop`` marks (a landed end: no later
-    label can start a cheaper plan)."""
+    the labels (state, flag, margin, cost, energy, parent, via), the first label kept per key
+    (state, or state * 2 + flag when ``flagged``), and the least way into ``target`` with the
+    flag set (margin, cost, label, edge), which stops the search once no label can beat it.
+    Labels are ordered by (margin, cost, energy): the margin length (whole quanta; all 0
+    without margins) first. The search stops at (``limit_m``, ``limit``), and once it keeps a
+    label at a state ``stop`` marks (a landed end: no later label can start a cheaper plan)."""
     n = len(indptr) - 1
     keys = n * 2 if flagged else n
     best_e = np.full(keys, budget + 1, np.int64)
@@ -217,17 +249,19 @@ def _label_kernel(indptr, dst, weight, quanta, swap_w, swap_ok, accepting, q_cou
     cap = 4096
     st = np.empty(cap, np.int64)
     fl = np.empty(cap, np.int64)
+    mg = np.empty(cap, np.int64)
     co = np.empty(cap, np.float64)
     en = np.empty(cap, np.int64)
     pa = np.empty(cap, np.int64)
     vi = np.empty(cap, np.int64)
-    st[0], fl[0], co[0], en[0], pa[0], vi[0] = source, source_flag, source_cost, 0, -1, source_via
+    st[0], fl[0], mg[0], co[0] = source, source_flag, 0, source_cost
+    en[0], pa[0], vi[0] = 0, -1, source_via
     count = 1
-    heap = [(source_cost, np.int64(0), np.int64(0))]
-    sink_cost, sink_label, sink_edge = np.inf, -1, -1
+    heap = [(np.int64(0), source_cost, np.int64(0), np.int64(0))]
+    sink_m, sink_cost, sink_label, sink_edge = np.int64(2**62), np.inf, -1, -1
     while len(heap) > 0:
-        c, e, ident = heapq.heappop(heap)
-        if c >= limit or c >= sink_cost:
+        m, c, e, ident = heapq.heappop(heap)
+        if (m, c) >= (limit_m, limit) or (m, c) >= (sink_m, sink_cost):
             break
         v, f = st[ident], fl[ident]
         key = v * 2 + f if flagged else v
@@ -241,7 +275,7 @@ def _label_kernel(indptr, dst, weight, quanta, swap_w, swap_ok, accepting, q_cou
         need = count + indptr[v + 1] - indptr[v] + 1
         if need > cap:
             cap = max(2 * cap, need)
-            st, fl, co = _grow(st, cap), _grow(fl, cap), _grow(co, cap)
+            st, fl, mg, co = _grow(st, cap), _grow(fl, cap), _grow(mg, cap), _grow(co, cap)
             en, pa, vi = _grow(en, cap), _grow(pa, cap), _grow(vi, cap)
         for j in range(indptr[v], indptr[v + 1]):
             e2 = e + quanta[j]
@@ -249,25 +283,29 @@ def _label_kernel(indptr, dst, weight, quanta, swap_w, swap_ok, accepting, q_cou
                 continue
             w = dst[j]
             f2 = (f | accepting[w % q_count]) if flagged else 0
-            c2 = c + weight[j]
+            m2, c2 = m + margin[j], c + weight[j]
             if w == target and f2 == 1:
-                if c2 < sink_cost:
-                    sink_cost, sink_label, sink_edge = c2, ident, j
+                if (m2, c2) < (sink_m, sink_cost):
+                    sink_m, sink_cost, sink_label, sink_edge = m2, c2, ident, j
                 continue
             if e2 < best_e[w * 2 + f2 if flagged else w]:
-                st[count], fl[count], co[count], en[count] = w, f2, c2, e2
+                st[count], fl[count], mg[count], co[count], en[count] = w, f2, m2, c2, e2
                 pa[count], vi[count] = ident, j
-                heapq.heappush(heap, (c2, e2, np.int64(count)))
+                heapq.heappush(heap, (m2, c2, e2, np.int64(count)))
                 count += 1
         cell = v // q_count
         if e > 0 and swap_ok[cell]:
             c2 = c + swap_w[cell]
-            st[count], fl[count], co[count], en[count] = v, f, c2, 0
+            st[count], fl[count], mg[count], co[count], en[count] = v, f, m, c2, 0
             pa[count], vi[count] = ident, SWAP
-            heapq.heappush(heap, (c2, np.int64(0), np.int64(count)))
+            heapq.heappush(heap, (m, c2, np.int64(0), np.int64(count)))
             count += 1
-    return (st[:count], fl[:count], co[:count], en[:count], pa[:count], vi[:count], first,
-            sink_cost, sink_label, sink_edge)
+    return (st[:count], fl[:count], mg[:count], co[:count], en[:count], pa[:count],
+            vi[:count], first, sink_m, sink_cost, sink_label, sink_edge)
+
+
+#: The margin bound of a search without one (whole quanta).
+_NO_LIMIT = 2**62
 
 
 class _Labels:
@@ -275,19 +313,26 @@ class _Labels:
 
     def __init__(self, graph: InspectionGraph, budget: int, flagged: bool, source: int,
                  source_flag: int, source_cost: float, source_via: int, target: int = -1,
-                 limit: float = np.inf, stop: np.ndarray | None = None) -> None:
+                 limit: tuple[int, float] = (_NO_LIMIT, np.inf),
+                 stop: np.ndarray | None = None) -> None:
         q_count = graph.product.num_q
         swap_ok = ~np.isnan(graph.swap_s)
         swap_w = (np.where(swap_ok, graph.swap_s, 0.0) if graph.objective == "time"
                   else np.zeros(len(swap_ok)))
         accepting = np.asarray(graph.product.buchi.accepting, dtype=np.int64)
-        (self.state, self.flag, self.cost, self.energy, self.parent, self.via, self.first,
-         *sink) = _label_kernel(graph.indptr, graph.dst, graph.weight.astype(np.float64),
-                                graph.quanta, swap_w, swap_ok, accepting, q_count,
-                                np.int64(budget), flagged, source, source_flag,
-                                float(source_cost), source_via, target, float(limit),
-                                np.zeros(graph.n, dtype=np.bool_) if stop is None else stop)
-        self.sink = (float(sink[0]), int(sink[1]), int(sink[2]))
+        margin = (np.zeros(len(graph.dst), dtype=np.int64) if graph.margin is None
+                  else graph.margin)
+        (self.state, self.flag, self.margin, self.cost, self.energy, self.parent, self.via,
+         self.first, *sink) = _label_kernel(
+            graph.indptr, graph.dst, graph.weight.astype(np.float64), graph.quanta, margin,
+            swap_w, swap_ok, accepting, q_count, np.int64(budget), flagged, source,
+            source_flag, float(source_cost), source_via, target, np.int64(limit[0]),
+            float(limit[1]), np.zeros(graph.n, dtype=np.bool_) if stop is None else stop)
+        self.sink = (int(sink[0]), float(sink[1]), int(sink[2]), int(sink[3]))
+
+    def key(self, ident: int) -> tuple[int, float]:
+        """Return label ``ident``'s (margin quanta, objective)."""
+        return int(self.margin[ident]), float(self.cost[ident])
 
     def steps(self, ident: int) -> list[Step]:
         """Return the steps from the source to label ``ident``."""
@@ -298,17 +343,18 @@ class _Labels:
         return out[::-1]
 
 
-def _cycle(graph: InspectionGraph, budget: int, landing: int, limit: float
-           ) -> tuple[float, list[Step]] | None:
+def _cycle(graph: InspectionGraph, budget: int, landing: int, limit: tuple[int, float]
+           ) -> tuple[tuple[int, float], list[Step]] | None:
     """Return the least cycle of sorties from a landing at state ``landing`` back to a landing
-    there through an accepting state, as (objective, steps), or None within ``limit``."""
+    there through an accepting state, as ((margin, objective), steps), or None below
+    ``limit``."""
     acc = int(graph.product.buchi.accepting[landing % graph.product.num_q])
     labels = _Labels(graph, budget, True, landing, acc, graph.swap_weight(landing), SWAP,
                      target=landing, limit=limit)
-    cost, parent, edge = labels.sink
-    if parent < 0 or cost >= limit:
+    margin, cost, parent, edge = labels.sink
+    if parent < 0 or (margin, cost) >= limit:
         return None
-    return cost, [*labels.steps(parent), Step(landing, edge)]
+    return (margin, cost), [*labels.steps(parent), Step(landing, edge)]
 
 
 def _cyclic_states(product: Product) -> np.ndarray:
@@ -330,38 +376,53 @@ def _cyclic_states(product: Product) -> np.ndarray:
     return live
 
 
+def _cycle_limit(best: tuple[float, float], here: tuple[int, float], alpha: float
+                 ) -> tuple[int, float]:
+    """The (margin, objective) a cycle from a landing reached at ``here`` must stay below
+    to make prefix + alpha * cycle beat ``best`` (lexicographic order scales by alpha)."""
+    if alpha == 0:
+        return _NO_LIMIT, np.inf
+    return (int(np.ceil((best[0] - here[0]) / alpha - 1e-9)) if best[0] > here[0] else 0,
+            (best[1] - here[1]) / alpha if best[0] == here[0] else np.inf)
+
+
 def search_sorties(graph: InspectionGraph, budget: int, alpha: float = 1.0
                    ) -> SortieLasso | None:
     """Return the optimal lasso of sorties (see the module's docstring) within ``budget``
-    quanta per sortie, or None when there is none."""
+    quanta per sortie, or None when there is none: the least objective, or with margins
+    (:func:`with_margin`) the least margin length and then the least objective."""
     product = graph.product
     landed = landed_loops(graph)
     labels = _Labels(graph, budget, False, product.initial, 0, 0.0, -2, stop=landed)
     stations = ~np.isnan(graph.swap_s)
     at_station = np.repeat(stations, product.num_q) & (labels.first >= 0)
-    best: tuple[float, int, float, list[Step]] | None = None
+    best = None  # ((margin, objective) of the lasso, label, cycle's pair, cycle)
     landings = []
     cyclic = _cyclic_states(product)
     for key in np.flatnonzero(at_station):
         first = int(labels.first[key])  # the cheapest: energy does not matter once landed
-        cost = float(labels.cost[first])
+        here = labels.key(first)
         if cyclic[key % product.num_q]:
-            landings.append((cost, first))
-        if landed[key] and (best is None or cost < best[0]):
-            best = (cost, first, 0.0, [])
+            landings.append((here, first))
+        if landed[key] and (best is None or here < best[0]):
+            best = (here, first, (0, 0.0), [])
     least_swap = (float(np.nanmin(graph.swap_s)) if graph.objective == "time" else 0.0)
-    for cost, ident in sorted(landings):
-        if best is not None and cost + alpha * least_swap >= best[0]:
+    for here, ident in sorted(landings):
+        if best is not None and (here[0], here[1] + alpha * least_swap) >= best[0]:
             break
-        limit = np.inf if best is None or alpha == 0 else (best[0] - cost) / alpha
+        limit = (_NO_LIMIT, np.inf) if best is None else _cycle_limit(best[0], here, alpha)
         found = _cycle(graph, budget, int(labels.state[ident]), limit)
-        if found is not None and (best is None or cost + alpha * found[0] < best[0]):
-            best = (cost + alpha * found[0], ident, found[0], found[1])
+        if found is None:
+            continue
+        total = (here[0] + alpha * found[0][0], here[1] + alpha * found[0][1])
+        if best is None or total < best[0]:
+            best = (total, ident, found[0], found[1])
     if best is None:
         return None
-    _, ident, cycle_cost, cycle = best
+    _, ident, (cycle_m, cycle_cost), cycle = best
     return SortieLasso(tuple(labels.steps(ident)), tuple(cycle), float(labels.cost[ident]),
-                       cycle_cost, alpha)
+                       cycle_cost, alpha, int(labels.margin[ident]) * MARGIN_QUANTUM,
+                       cycle_m * MARGIN_QUANTUM)
 
 
 def station_swaps(ws, grid) -> np.ndarray:

@@ -24,6 +24,6 @@ stations:
 vehicle:
   v_max: 5
   v_cruise: 4
-  battery: {energy_wh: 3.0, reserve: 0.2}
+  battery: {energy_wh: 3.2, reserve: 0.2}
   power: {hover_w: 150}
 spec: "G !obs & F photo_1 & F photo_2 & F base"
