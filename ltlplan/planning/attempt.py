@@ -114,6 +114,12 @@ class Attempt:
         return self.verification is not None and self.verification.ok
 
     @property
+    def hopeful(self) -> bool:
+        """Whether a finer grid might find a plan where this one verified none: there is a
+        lasso (the labels in its favour), whose path the finer grid may mend."""
+        return self.lasso is not None
+
+    @property
     def margin_length(self) -> float:
         """The lasso's margin length (0 for a lasso searched with safety radii)."""
         return float(self.lasso.margin_length) if isinstance(self.lasso, MarginLasso) else 0.0

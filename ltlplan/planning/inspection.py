@@ -351,6 +351,19 @@ class InspectionAttempt(Attempt):
     sorties: tuple[Sortie, ...] = ()
     objective: str = "time"
 
+    @property
+    def verified(self) -> bool:
+        """A plan blocked by the battery (its run the one without) is never a plan."""
+        return self.blocked is None and super().verified
+
+    @property
+    def hopeful(self) -> bool:
+        """Blocked by the battery where the plan without one verifies: the geometry is not
+        what stands in the way, so a finer grid is not tried for it."""
+        if self.blocked is not None:
+            return self.verification is None or not self.verification.ok
+        return super().hopeful
+
     def feasible_reason(self) -> str:
         n, kind = len(self.sorties), self.objective
         value = f"{kind} {self.run.cost:.4g} {UNITS[kind]}"
@@ -401,6 +414,15 @@ def _run(mission, graph: InspectionGraph, margin: np.ndarray | None) -> SortieLa
                    cycle_margin=lasso.suffix_margin * scale)
 
 
+def _lasso_waypoints(sorties: list[Sortie]) -> tuple[Waypoint, ...]:
+    """The sorties' waypoints in turn as a lasso's: a plan that ends landed stays there,
+    its last point the cycle (a hover)."""
+    wps = [w for s in sorties for w in s.waypoints]
+    if all(w.phase == "prefix" for w in wps):
+        wps[-1] = replace(wps[-1], phase="suffix")
+    return tuple(wps)
+
+
 def inspection_search(objective: str):
     """Return the search of an inspection attempt by ``objective``, as
     :attr:`~ltlplan.planning.attempt.Mission.search` takes it: the grid, the product with
@@ -422,15 +444,16 @@ def inspection_search(objective: str):
         graph = graph_of(mission.bare, product, objective)
         stats = SearchStats(graph.n, int(np.asarray(product.buchi.accepting).sum()), 0)
         run = _run(mission, graph, margin)
-        base = {"graph": graph, "objective": objective}
+        base: dict = {"graph": graph, "objective": objective}
+        if run is None and mission.bare.battery is not None:
+            # the site's plan without the battery: its path tells the refinement whether
+            # the geometry is what stands in the way, and if not the battery is named
+            run = _run(replace(mission, bare=replace(mission.bare, battery=None)), graph, margin)
+            if run is not None:
+                base["blocked"] = battery_reason(mission.bare, graph, set(
+                    spot_tool.formula_aps(mission.formula)))
         if run is None:
-            blocked = None
-            if mission.bare.battery is not None:
-                free = replace(mission, bare=replace(mission.bare, battery=None))
-                if _run(free, graph, margin) is not None:
-                    blocked = battery_reason(mission.bare, graph, set(
-                        spot_tool.formula_aps(mission.formula)))
-            return InspectionAttempt(grid, product, None, stats, blocked=blocked, **base)
+            return InspectionAttempt(grid, product, None, stats, **base)
         progress("waypoints")
         sorties = sorties_of(mission.bare, planned, graph, run, relaxed, tubed)
         lasso = _lasso_of(graph, run, relaxed)
@@ -443,7 +466,7 @@ def inspection_search(objective: str):
         return InspectionAttempt(
             grid, product, lasso, stats, _run_points(planned, grid, q, lasso.prefix, relaxed),
             _run_points(planned, grid, q, lasso.suffix, relaxed),
-            tuple(w for s in sorties for w in s.waypoints), verification, run=run,
+            _lasso_waypoints(sorties), verification, run=run,
             sorties=tuple(sorties), **base)
 
     return search

@@ -240,7 +240,7 @@ def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[Attempt, _Re
             attempt = _attempt(site, ws, relaxed, progress, _optimistic(site))
             if attempt.verified:
                 return attempt, _Refined(res, False)
-        refined = replace(refined, hopeful=attempt.lasso is not None)
+        refined = replace(refined, hopeful=attempt.hopeful)
         if not refined.hopeful:
             break
         refined = replace(refined, finest=res)
