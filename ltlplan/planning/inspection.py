@@ -423,6 +423,18 @@ def _lasso_waypoints(sorties: list[Sortie]) -> tuple[Waypoint, ...]:
     return tuple(wps)
 
 
+def objective_value(ws: Workspace, grid: GridTS, automaton, alpha: float, objective: str,
+                    margin: np.ndarray | None = None) -> tuple[float, float] | None:
+    """Return (margin length, objective value) of the optimal run of ``grid`` x
+    ``automaton`` with the workspace's actions (in sorties, with its battery), or None; with
+    ``margin`` cells the margin length is minimised first (soft tasks compare these pairs)."""
+    from types import SimpleNamespace
+
+    graph = graph_of(ws, build_product(grid, automaton), objective)
+    run = _run(SimpleNamespace(bare=ws, alpha=alpha, automaton=automaton), graph, margin)
+    return None if run is None else (float(run.margin_length), float(run.cost))
+
+
 def inspection_search(objective: str):
     """Return the search of an inspection attempt by ``objective``, as
     :attr:`~ltlplan.planning.attempt.Mission.search` takes it: the grid, the product with
@@ -494,4 +506,12 @@ def result_fields(ws: Workspace, chosen, classification: str) -> dict:
             "time_s": float(sum(s.time_s for s in sorties) + swaps),
             "energy_wh": None if ws.power is None else float(sum(s.energy_wh
                                                                  for s in sorties)),
-            "sortie_plan": tuple(sorties) if ws.battery is not None else ()}
+            "sortie_plan": tuple(sorties) if _one_file_each(ws, sorties) else ()}
+
+
+def _one_file_each(ws: Workspace, sorties) -> bool:
+    """Whether the plan is written one mission file per sortie: with a battery, or with
+    actions and no cycle flown forever (one flight that ends where it stops: a plain
+    mission file has no command for an action)."""
+    return ws.battery is not None or (bool(ws.actions)
+                                      and all(s.phase == "prefix" for s in sorties))

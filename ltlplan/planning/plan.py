@@ -464,7 +464,8 @@ def plan(
     margins = robustness.margins(ws, noise_scale, laps)
     selection = None
     if spec.soft:  # issue 12: plan the hard formula with the soft tasks it can keep
-        selection = select_soft(ws, spec, float(alpha), margins.inflate)
+        selection = select_soft(ws, spec, float(alpha), margins.inflate,
+                                objective=objective)
         spec = selection.spec
     warnings = obstacle_warnings(spec, ws) + moving_warnings(ws)
     t1 = time.perf_counter()

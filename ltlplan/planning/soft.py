@@ -101,14 +101,19 @@ class _Sets:
     """Searches of ``hard & (& S)`` on one site, sharing grids across sets."""
 
     def __init__(self, ws: Workspace, spec: Spec, alpha: float, inflate: float,
-                 search: Search) -> None:
+                 search: Search, inspection: str | None = None) -> None:
         self.ws, self.spec, self.alpha, self.inflate, self.search = (
             ws, spec, alpha, inflate, search)
+        self.inspection = inspection
         self._grids: dict = {}
         self._results: dict = {}
         self.searched = 0
 
     def _site(self, polarity: dict[str, int], relaxed: bool):
+        if self.inspection is not None:
+            from ltlplan.planning.inspection import action_polarity
+
+            polarity = action_polarity(self.ws, polarity)
         key = (tuple(label_polarity(self.ws, polarity).items()), relaxed)
         if key not in self._grids:
             targets = targets_of(self.ws.obstacles, polarity)
@@ -129,7 +134,12 @@ class _Sets:
             _, grid, margin = self._site(spot_tool.polarities(spec.formula), relaxed)
             automaton = buchi(spec.formula)
             self.searched += 1
-            if relaxed:
+            if self.inspection is not None:  # issue 21: the objective's value, by sorties
+                from ltlplan.planning.inspection import objective_value
+
+                out = objective_value(self.ws, grid, automaton, self.alpha, self.inspection,
+                                      margin)
+            elif relaxed:
                 lasso, _, _ = find_lasso("lexicographic", grid, automaton, self.alpha,
                                          margin=margin)
                 out = None if lasso is None else (lasso.margin_length, lasso.cost)
@@ -178,15 +188,19 @@ def _better(cost: float, subset: tuple[int, ...], other: float, best: tuple[int,
 
 
 def select_soft(ws: Workspace, spec: Spec, alpha: float = 1.0, inflate: float = 0.0,
-                search: Search | None = None) -> Selection:
+                search: Search | None = None, objective: str | None = None) -> Selection:
     """Return the soft tasks kept on the bare site ``ws`` (radii inflated by ``inflate`` when
     planning), judged at the workspace's resolution, and the formula to plan.
 
     ``search`` finds a lasso on a grid and an automaton (default: the ``"csr"`` backend of
     :func:`~ltlplan.synth.search.find_lasso`); the relaxed mode uses the
-    ``"lexicographic"`` one.
+    ``"lexicographic"`` one. On an inspection (issue 21: actions, a battery, or an
+    ``objective`` other than length) the sets are searched as it is planned, with the
+    actions and in sorties, and their cost is the objective's value (``objective``, else the
+    workspace's): seconds or Wh, not metres.
     """
-    sets = _Sets(ws, spec, alpha, inflate, search or _csr_search)
+    inspection = (objective or ws.objective_kind) if ws.is_inspection(objective) else None
+    sets = _Sets(ws, spec, alpha, inflate, search or _csr_search, inspection)
     weights = [t.weight for t in spec.soft]
     for relaxed in (False, True):
         hard = sets.result((), relaxed)
