@@ -25,6 +25,7 @@ import json
 import math
 from pathlib import Path
 
+from ltlplan.exceptions import InputError
 from ltlplan.export.files import Staging
 from ltlplan.export.geo import latlon, latlon_many
 from ltlplan.export.mission import (
@@ -195,17 +196,149 @@ def write_sortie_missions(result, path: str | Path, fmt: str, stage: Staging,
     """Stage one file per sortie of ``result`` for ``-o path`` (:func:`~ltlplan.export.
     sorties.sortie_paths`) in ``fmt`` (qgc, wpl, or kmz for ``drone``, a
     :class:`~ltlplan.export.wpml.DroneInfo`); return (the files, the stale siblings the
-    caller removes once the stage is committed)."""
+    caller removes once the stage is committed).
+
+    As a single mission file is, the sorties are put where their 7-decimal coordinates put
+    them and judged again (:func:`check_sorties`), and each file's text is read back by an
+    independent parser (:func:`read_sortie`) into the same points, hovers and photos, and
+    the sorties as read judged once more; a failure is an InputError naming the file, and
+    nothing is written."""
     ws = result.workspace
-    sorties = list(result.sortie_plan)
-    paths = sortie_paths(path, len(sorties))
+    paths = sortie_paths(path, len(result.sortie_plan))
+    sorties = snapped_sorties(result)
+    check_sorties(result, sorties, paths[0], "rounded to 7 decimals")
     obstacles = {o.name: o for o in ws.obstacles}
+    texts, read = [], []
     for sortie, out in zip(sorties, paths):
         spec = _sortie_spec(ws, sortie, acceptance=(
             min(DEFAULT_ACCEPTANCE, result.tube) if result.tube > 0 else DEFAULT_ACCEPTANCE))
-        stage.text(out, sortie_kmz(sortie, spec, obstacles, drone) if fmt == "kmz"
-                   else sortie_mission_text(fmt, sortie, spec, autopilot, obstacles))
+        text = (sortie_kmz(sortie, spec, obstacles, drone) if fmt == "kmz"
+                else sortie_mission_text(fmt, sortie, spec, autopilot, obstacles))
+        read.append(_read_as_written(sortie, read_sortie(fmt, text, ws.origin), out))
+        texts.append(text)
+    check_sorties(result, read, paths[0], "read back")
+    for out, text in zip(paths, texts):
+        stage.text(out, text)
     return paths, stale_sortie_files(path, paths)
+
+
+def snapped_sorties(result) -> list:
+    """Return the sorties of ``result`` with every waypoint moved to where its written
+    7-decimal coordinates put it (:func:`~ltlplan.export.geo.snapped`)."""
+    from dataclasses import replace
+
+    from ltlplan.export.geo import snapped
+
+    out = []
+    for s in result.sortie_plan:
+        pts = snapped([(w.x, w.y) for w in s.waypoints], result.workspace.origin)
+        out.append(replace(s, waypoints=tuple(replace(w, x=float(x), y=float(y))
+                                              for w, (x, y) in zip(s.waypoints, pts))))
+    return out
+
+
+def _at_station(ws, point) -> bool:
+    import shapely
+
+    names = {s.region for s in ws.stations}
+    p = shapely.Point(point)
+    return (math.dist(point, ws.start[:2]) <= 0.02
+            or any(r.shape.geometry.distance(p) <= 1e-9 for r in ws.regions if r.name in names))
+
+
+def check_sorties(result, sorties, path, what: str) -> None:
+    """Raise InputError (``path: not written: what, cause``) unless the ``sorties`` verify
+    as the plan did (:func:`~ltlplan.planning.inspection.verify_sorties`: the robust word,
+    the clearance, the tube), and with a battery each one's energy recomputed from its legs
+    and hovers by the power model is within the usable energy, from a station to one."""
+    from ltlplan.interfaces import spot as spot_tool
+    from ltlplan.planning.attempt import targets_of
+    from ltlplan.planning.inspection import action_polarity, sortie_energy_wh, verify_sorties
+
+    ws, v = result.workspace, result.verification
+    polarity = action_polarity(ws, spot_tool.polarities(result.spec.formula))
+    again = verify_sorties(ws, result.spec.formula, list(sorties), v.required,
+                           targets_of(ws.obstacles, polarity), v.relaxed, v.tube, polarity)
+    cause = None if again.ok else again.message()
+    for s in sorties if ws.battery is not None else ():
+        pts = [(w.x, w.y) for w in s.waypoints]
+        need = sortie_energy_wh(ws, pts, sum(a.hover for _, a in s.actions))
+        if cause is None and need > ws.battery.usable_wh + 1e-9:
+            cause = (f"sortie {s.index} needs {need:.4f} Wh, more than the "
+                     f"{ws.battery.usable_wh:.4f} Wh a sortie may use")
+        if cause is None and not (_at_station(ws, pts[0]) and _at_station(ws, pts[-1])):
+            cause = f"sortie {s.index} does not fly from a station to a station"
+    if cause is not None:
+        raise InputError(f"{path}: not written: {what}, {cause}")
+
+
+def read_sortie(fmt: str, text: str | bytes, origin) -> tuple[list, float, int]:
+    """Return what one sortie's file says, read by a parser other than its writer (json
+    for ``.plan``, pymavlink's ``mavwp`` for ``.waypoints``, zipfile and lxml for
+    ``.kmz``): its waypoints in local metres, the seconds it hovers and its photos."""
+    from ltlplan.export.reread import read_back
+
+    points = list(read_back(text, fmt, origin, 10**9).waypoints)
+    if fmt == "qgc":
+        items = json.loads(text)["mission"]["items"]
+        hover = sum(float(it["params"][0]) for it in items if it["command"] == CMD_NAV_LOITER_TIME)
+        photos = sum(int(it["params"][2]) for it in items
+                     if it["command"] == CMD_IMAGE_START_CAPTURE)
+        return points, hover, photos
+    if fmt == "wpl":
+        return (points, *_wpl_counts(text))
+    return (points, *_kmz_counts(text))
+
+
+def _wpl_counts(text: str) -> tuple[float, int]:
+    import os
+    import tempfile
+
+    from pymavlink import mavwp
+
+    fd, name = tempfile.mkstemp(suffix=".waypoints")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        loader = mavwp.MAVWPLoader()
+        loader.load(name)
+    finally:
+        os.unlink(name)
+    items = [loader.wp(i) for i in range(loader.count())]
+    return (sum(float(w.param1) for w in items if w.command == CMD_NAV_LOITER_TIME),
+            sum(int(w.param3) for w in items if w.command == CMD_IMAGE_START_CAPTURE))
+
+
+def _kmz_counts(data: bytes) -> tuple[float, int]:
+    import io
+    import zipfile
+
+    from lxml import etree
+
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        root = etree.fromstring(zf.read("wpmz/waylines.wpml"))
+    hover = sum(float(e.text) for e in root.iter("{*}hoverTime"))
+    photos = sum(1 for e in root.iter("{*}actionActuatorFunc") if e.text == "takePhoto")
+    return hover, photos
+
+
+def _read_as_written(sortie, back: tuple[list, float, int], path) -> object:
+    """The sortie at the points its file reads back as; InputError when the file says
+    other points (to 1 mm), hovers or photos than the sortie it was written from."""
+    from dataclasses import replace
+
+    points, hover, photos = back
+    meant = [(w.x, w.y) for w in sortie.waypoints]
+    want_hover = sum(a.hover for _, a in sortie.actions)
+    want_photos = sum(a.photos for _, a in sortie.actions)
+    if len(points) != len(meant) or any(math.dist(a, b) > 1e-3 for a, b in zip(points, meant)):
+        raise InputError(f"{path}: not written: read back, its {len(points)} points are not "
+                         f"the {len(meant)} written")
+    if abs(hover - want_hover) > 1e-6 or photos != want_photos:
+        raise InputError(f"{path}: not written: read back, it hovers {hover:g} s taking "
+                         f"{photos} photos, not {want_hover:g} s and {want_photos}")
+    return replace(sortie, waypoints=tuple(replace(w, x=float(p[0]), y=float(p[1]))
+                                           for w, p in zip(sortie.waypoints, points)))
 
 
 def sortie_waypoint_rows(result) -> list[dict]:
