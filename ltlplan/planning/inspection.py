@@ -279,14 +279,13 @@ def verify_sorties(ws: Workspace, formula, sorties: list[Sortie], required: floa
                         aps=region_depths(ws, path, polarity), shallow=shallow)
 
 
-def _station_distances(graph: InspectionGraph) -> np.ndarray:
+def _station_distances(graph: InspectionGraph, hazards=frozenset({OBS})) -> np.ndarray:
     """Metres from the nearest station to every cell, by the grid's moves over the cells no
-    obstacle labels (a lower bound on any sortie's way there)."""
+    AP of ``hazards`` labels (with none: a lower bound on any sortie's way there)."""
     import scipy.sparse as sp
     from scipy.sparse.csgraph import dijkstra
 
     grid = graph.product.grid
-    hazards = {OBS}
     free = np.array([not (s & hazards) for s in grid.label_sets])[grid.label_ids]
     cells = np.arange(grid.num_cells)
     i, j = cells % grid.nx, cells // grid.nx
@@ -305,20 +304,37 @@ def _station_distances(graph: InspectionGraph) -> np.ndarray:
     return dijkstra(m, indices=stations, min_only=True)
 
 
-def battery_reason(ws: Workspace, graph: InspectionGraph, formula_aps) -> str:
+def _near_cells(grid: GridTS, geometry) -> np.ndarray:
+    """A bool per cell: its square may meet ``geometry`` (its centre within half a
+    diagonal of it), so every labelling of the region holds at no other cell."""
+    import shapely
+
+    cells = np.arange(grid.num_cells)
+    xy = grid.centers(cells)
+    near = shapely.buffer(geometry, grid.resolution * np.sqrt(0.5) * (1 + 1e-9))
+    return shapely.contains_xy(near, xy[:, 0], xy[:, 1])
+
+
+def battery_reason(ws: Workspace, graph: InspectionGraph, formula_aps,
+                   proof: bool = False) -> str | None:
     """Say why no plan of sorties exists: the action or region of the formula that no
     battery reaches and comes back from (its energy and the sortie's), else that the
-    formula's tasks do not fit in sorties between the stations."""
+    formula's tasks do not fit in sorties between the stations. With ``proof`` the
+    distances are over every cell (a lower bound on any sortie's) and the answer is None
+    unless some such action or region proves that no plan exists (a finite need above
+    the usable energy), so that the search need not run."""
     grid, battery, power = graph.product.grid, ws.battery, ws.power
-    metres = _station_distances(graph)
+    metres = _station_distances(graph, frozenset() if proof else frozenset({OBS}))
     per_metre = power.move_wh(1.0, ws.vehicle.v_cruise)
     targets = [(a.name, a.at, a.hover) for a in ws.actions if a.name in formula_aps]
     acted = {a.at for a in ws.actions if a.name in formula_aps}
     targets += [(r.name, r.name, 0.0) for r in ws.regions
                 if r.name in formula_aps and r.name not in acted]
+    shapes = {r.name: r.shape.geometry for r in ws.regions}
     worst = None
     for name, region, hover in targets:
-        holds = np.array([region in s for s in grid.label_sets])[grid.label_ids]
+        holds = (_near_cells(grid, shapes[region]) if proof
+                 else np.array([region in s for s in grid.label_sets])[grid.label_ids])
         need_cells = 2 * metres[holds] * per_metre + power.hover_wh(hover)
         need = float(need_cells.min()) if need_cells.size else np.inf
         if need > battery.usable_wh and (worst is None or need > worst[1]):
@@ -326,6 +342,8 @@ def battery_reason(ws: Workspace, graph: InspectionGraph, formula_aps) -> str:
             worst = (name, need, away, hover)
     usable = (f"a sortie may use {battery.usable_wh:.1f} Wh (vehicle.battery.energy_wh "
               f"{battery.energy_wh:g} less the {battery.reserve:.0%} reserve)")
+    if proof and (worst is None or not np.isfinite(worst[1])):
+        return None
     if worst is None:
         return ("no plan of sorties between the stations satisfies the formula within the "
                 f"battery: {usable}; add a station or a larger pack")
@@ -358,10 +376,11 @@ class InspectionAttempt(Attempt):
 
     @property
     def hopeful(self) -> bool:
-        """Blocked by the battery where the plan without one verifies: the geometry is not
-        what stands in the way, so a finer grid is not tried for it."""
+        """Blocked by the battery where the plan without one verifies, or where no
+        battery can fly a task at all: the geometry is not what stands in the way, so a
+        finer grid is not tried for it."""
         if self.blocked is not None:
-            return self.verification is None or not self.verification.ok
+            return self.verification is not None and not self.verification.ok
         return super().hopeful
 
     def feasible_reason(self) -> str:
@@ -455,15 +474,19 @@ def inspection_search(objective: str):
         product = build_product(grid, mission.automaton)
         graph = graph_of(mission.bare, product, objective)
         stats = SearchStats(graph.n, int(np.asarray(product.buchi.accepting).sum()), 0)
-        run = _run(mission, graph, margin)
         base: dict = {"graph": graph, "objective": objective}
+        aps = set(spot_tool.formula_aps(mission.formula))
+        if mission.bare.battery is not None:
+            proof = battery_reason(mission.bare, graph, aps, proof=True)
+            if proof is not None:  # no sortie can do a task: no search needed
+                return InspectionAttempt(grid, product, None, stats, blocked=proof, **base)
+        run = _run(mission, graph, margin)
         if run is None and mission.bare.battery is not None:
             # the site's plan without the battery: its path tells the refinement whether
             # the geometry is what stands in the way, and if not the battery is named
             run = _run(replace(mission, bare=replace(mission.bare, battery=None)), graph, margin)
             if run is not None:
-                base["blocked"] = battery_reason(mission.bare, graph, set(
-                    spot_tool.formula_aps(mission.formula)))
+                base["blocked"] = battery_reason(mission.bare, graph, aps)
         if run is None:
             return InspectionAttempt(grid, product, None, stats, **base)
         progress("waypoints")
