@@ -2,6 +2,11 @@
 # Figures from DJI's spec page, https://enterprise.dji.com/matrice-30/specs, unless marked
 # otherwise; the WPML enums from DJI's WPML reference, Common Elements,
 # https://developer.dji.com/doc/cloud-api-tutorial/en/api-reference/dji-wpml/common-element.html
+# (checked against its source, github.com/dji-sdk/Cloud-API-Doc v1.11.3: the enums in
+# docs/en/60.api-reference/00.dji-wpml/40.common-element.md, globalTransitionalSpeed [0, 15]
+# m/s in 30.waylines-wpml.md)
+# (23 m/s and the 41 min max flight time also at https://dronespec.dronedesk.io/part2toword?id=27,
+# an operating safety case generated from DJI's M30 series data)
 description: DJI Matrice 30, 2 x TB30
 vehicle:
   # spec page: max horizontal speed 23 m/s; a WPML mission's transitional speed is at most

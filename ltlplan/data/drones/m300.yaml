@@ -2,6 +2,9 @@
 # Figures from DJI's spec page, https://enterprise.dji.com/matrice-300/specs, unless marked
 # otherwise; the WPML enums from DJI's WPML reference, Common Elements,
 # https://developer.dji.com/doc/cloud-api-tutorial/en/api-reference/dji-wpml/common-element.html
+# (checked against its source, github.com/dji-sdk/Cloud-API-Doc v1.11.3: the enums in
+# docs/en/60.api-reference/00.dji-wpml/40.common-element.md, globalTransitionalSpeed [0, 15]
+# m/s in 30.waylines-wpml.md)
 description: DJI Matrice 300 RTK, 2 x TB60, Zenmuse H20T
 vehicle:
   # spec page: max horizontal speed 23 m/s (S mode), 17 m/s (P mode); a WPML mission's
