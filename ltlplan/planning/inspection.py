@@ -309,10 +309,20 @@ def _near_cells(grid: GridTS, geometry) -> np.ndarray:
     diagonal of it), so every labelling of the region holds at no other cell."""
     import shapely
 
-    cells = np.arange(grid.num_cells)
-    xy = grid.centers(cells)
+    out = np.zeros(grid.num_cells, dtype=bool)
     near = shapely.buffer(geometry, grid.resolution * np.sqrt(0.5) * (1 + 1e-9))
-    return shapely.contains_xy(near, xy[:, 0], xy[:, 1])
+    if near.is_empty:
+        return out
+    x0, y0, x1, y1 = near.bounds  # only the cells of its box are tested
+    i = np.arange(max(0, int((x0 - grid.xmin) / grid.resolution)),
+                  min(grid.nx, int((x1 - grid.xmin) / grid.resolution) + 1))
+    j = np.arange(max(0, int((y0 - grid.ymin) / grid.resolution)),
+                  min(grid.ny, int((y1 - grid.ymin) / grid.resolution) + 1))
+    cells = (j[:, None] * grid.nx + i[None, :]).ravel()
+    if len(cells):
+        xy = grid.centers(cells)
+        out[cells] = shapely.contains_xy(near, xy[:, 0], xy[:, 1])
+    return out
 
 
 def battery_reason(ws: Workspace, graph: InspectionGraph, formula_aps,
