@@ -36,6 +36,7 @@ from ltlplan.synth.sorties import (
     Step,
     graph_of,
     search_sorties,
+    station_swaps,
     with_margin,
 )
 from ltlplan.transys.csr import Csr
@@ -279,13 +280,14 @@ def verify_sorties(ws: Workspace, formula, sorties: list[Sortie], required: floa
                         aps=region_depths(ws, path, polarity), shallow=shallow)
 
 
-def _station_distances(graph: InspectionGraph, hazards=frozenset({OBS})) -> np.ndarray:
-    """Metres from the nearest station to every cell, by the grid's moves over the cells no
-    AP of ``hazards`` labels (with none: a lower bound on any sortie's way there)."""
+def _station_distances(grid: GridTS, swap_s: np.ndarray, hazards=frozenset({OBS})
+                       ) -> np.ndarray:
+    """Metres from the nearest station (a cell with a ``swap_s``) to every cell, by the
+    grid's moves over the cells no AP of ``hazards`` labels (with none: a lower bound on
+    any sortie's way there)."""
     import scipy.sparse as sp
     from scipy.sparse.csgraph import dijkstra
 
-    grid = graph.product.grid
     free = np.array([not (s & hazards) for s in grid.label_sets])[grid.label_ids]
     cells = np.arange(grid.num_cells)
     i, j = cells % grid.nx, cells // grid.nx
@@ -300,7 +302,7 @@ def _station_distances(graph: InspectionGraph, hazards=frozenset({OBS})) -> np.n
         vals.append(np.full(int(keep.sum()), w))
     m = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(grid.num_cells, grid.num_cells))
-    stations = np.flatnonzero(~np.isnan(graph.swap_s))
+    stations = np.flatnonzero(~np.isnan(swap_s))
     return dijkstra(m, indices=stations, min_only=True)
 
 
@@ -325,16 +327,17 @@ def _near_cells(grid: GridTS, geometry) -> np.ndarray:
     return out
 
 
-def battery_reason(ws: Workspace, graph: InspectionGraph, formula_aps,
+def battery_reason(ws: Workspace, grid: GridTS, swap_s: np.ndarray, formula_aps,
                    proof: bool = False) -> str | None:
     """Say why no plan of sorties exists: the action or region of the formula that no
     battery reaches and comes back from (its energy and the sortie's), else that the
     formula's tasks do not fit in sorties between the stations. With ``proof`` the
     distances are over every cell (a lower bound on any sortie's) and the answer is None
     unless some such action or region proves that no plan exists (a finite need above
-    the usable energy), so that the search need not run."""
-    grid, battery, power = graph.product.grid, ws.battery, ws.power
-    metres = _station_distances(graph, frozenset() if proof else frozenset({OBS}))
+    the usable energy), so that the search need not run. ``swap_s`` is the swap time per
+    cell of ``grid`` (NaN off a station)."""
+    battery, power = ws.battery, ws.power
+    metres = _station_distances(grid, swap_s, frozenset() if proof else frozenset({OBS}))
     per_metre = power.move_wh(1.0, ws.vehicle.v_cruise)
     targets = [(a.name, a.at, a.hover) for a in ws.actions if a.name in formula_aps]
     acted = {a.at for a in ws.actions if a.name in formula_aps}
@@ -481,22 +484,24 @@ def inspection_search(objective: str):
             kept_away = [o.name for o in planned.obstacles if o.name not in mission.targets]
             margin = margin_cells(grid_of(False), grid, kept_away)
         progress("search" + what)
+        aps = set(spot_tool.formula_aps(mission.formula))
+        if mission.bare.battery is not None:
+            proof = battery_reason(mission.bare, grid, station_swaps(mission.bare, grid), aps,
+                                   proof=True)
+            if proof is not None:  # no sortie can do a task: no product, no search
+                return InspectionAttempt(grid, None, None, SearchStats(0, 0, 0),
+                                         blocked=proof, objective=objective)
         product = build_product(grid, mission.automaton)
         graph = graph_of(mission.bare, product, objective)
         stats = SearchStats(graph.n, int(np.asarray(product.buchi.accepting).sum()), 0)
         base: dict = {"graph": graph, "objective": objective}
-        aps = set(spot_tool.formula_aps(mission.formula))
-        if mission.bare.battery is not None:
-            proof = battery_reason(mission.bare, graph, aps, proof=True)
-            if proof is not None:  # no sortie can do a task: no search needed
-                return InspectionAttempt(grid, product, None, stats, blocked=proof, **base)
         run = _run(mission, graph, margin)
         if run is None and mission.bare.battery is not None:
             # the site's plan without the battery: its path tells the refinement whether
             # the geometry is what stands in the way, and if not the battery is named
             run = _run(replace(mission, bare=replace(mission.bare, battery=None)), graph, margin)
             if run is not None:
-                base["blocked"] = battery_reason(mission.bare, graph, aps)
+                base["blocked"] = battery_reason(mission.bare, grid, graph.swap_s, aps)
         if run is None:
             return InspectionAttempt(grid, product, None, stats, **base)
         progress("waypoints")

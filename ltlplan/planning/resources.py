@@ -27,13 +27,13 @@ _BYTES_PER_STATE = 32  # distances and predecessors of the searches
 #: label ids (int32), the search's copy of them, the marks of label unions and of the mask
 _IMPLICIT_BYTES_PER_CELL = 16
 #: an inspection's edge arrays (:class:`~ltlplan.synth.sorties.InspectionGraph`: target,
-#: metres, seconds, Wh, quanta, weight, action, margin, 8 bytes each) and the sorting and
-#: source arrays built with them (three more)
-_INSPECTION_BYTES_PER_EDGE = 88
-#: the sortie search's labels per product state (seven 8-byte fields and a 32-byte heap
-#: entry per label; labels pushed per state, measured on ``bench/bench_inspection.py``'s
-#: line: at most 4, and arrays grown by doubling: 8)
-_LABEL_BYTES_PER_STATE = 8 * 88
+#: metres, seconds, Wh, quanta, weight, action, margin, 8 bytes each)
+_INSPECTION_BYTES_PER_EDGE = 64
+#: the sortie search's labels per product state: seven 8-byte fields and a 32-byte heap
+#: entry per label, two labels a state (measured on ``bench/bench_inspection.py``'s line:
+#: 3.9 million labels for 3.5 million states; a state holds one label per Pareto-optimal
+#: (objective, energy) pair, and dominated labels are pushed but few)
+_LABEL_BYTES_PER_STATE = 2 * 88
 
 #: Product states (cells x automaton states) from which the planner runs the compiled
 #: implicit search: below, building the CSR product is cheaper than loading the kernels.
@@ -67,7 +67,7 @@ def estimate_bytes(cells: int, num_q: int, connectivity: int, relaxed: bool = Fa
     >>> round(estimate_bytes(10**6, 4, 8) / 2**30, 2)  # implicit
     0.15
     >>> round(estimate_bytes(10**6, 4, 8, inspection=True) / 2**30, 2)  # and the sorties'
-    6.56
+    3.78
     """
     states = cells * num_q
     if inspection:
