@@ -202,3 +202,32 @@ def test_less_battery_more_swaps():
         found = search_sorties(graph, budget)
         counts.append((found.cost, sum(s.via == SWAP for s in found.prefix)))
     assert counts[1][0] >= counts[0][0] and counts[1][1] > counts[0][1]
+
+
+#: the weight of a metre of margin in the brute force: more than any plan's objective here
+BIG = 1e4
+
+
+@pytest.mark.parametrize(("formula", "energy"), [CASES[0], CASES[2], CASES[4], CASES[7]])
+@pytest.mark.parametrize("objective", ["time", "energy"])
+def test_margin_first_matches_a_brute_force(formula, energy, objective):
+    """With margin cells (the physical-radii search), the least margin length comes first
+    and then the objective: the brute force weighs a margin metre by BIG."""
+    from dataclasses import replace
+
+    from ltlplan.synth.sorties import MARGIN_QUANTUM, with_margin
+
+    ws, graph = _graph(energy, formula, objective=objective)
+    grid = graph.product.grid
+    margin = np.zeros(grid.num_cells, dtype=bool)
+    margin[[c for c in range(grid.num_cells) if c % grid.nx in (2, 4)]] = True
+    marked = with_margin(graph, margin)
+    budget = int(np.floor(ws.battery.usable_wh / QUANTUM + 1e-9))
+    found = search_sorties(marked, budget)
+    heavy = replace(graph, weight=graph.weight + BIG * marked.margin * MARGIN_QUANTUM)
+    expected = brute_force(heavy, budget)
+    if expected is None:
+        assert found is None
+        return
+    assert found is not None and found.margin_length > 0
+    assert abs(BIG * found.margin_length + found.cost - expected) < 1e-4, (found, expected)
