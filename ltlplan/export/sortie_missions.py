@@ -237,13 +237,15 @@ def snapped_sorties(result) -> list:
     return out
 
 
-def _at_station(ws, point) -> bool:
+def _at_station(ws, point, resolution: float) -> bool:
+    """Whether ``point`` is in a station region, or in the start's cell (a station too),
+    give or take the centimetre of the written coordinates."""
     import shapely
 
     names = {s.region for s in ws.stations}
     p = shapely.Point(point)
-    return (math.dist(point, ws.start[:2]) <= 0.02
-            or any(r.shape.geometry.distance(p) <= 1e-9 for r in ws.regions if r.name in names))
+    return (math.dist(point, ws.start[:2]) <= resolution * math.sqrt(0.5) + 0.02
+            or any(r.shape.geometry.distance(p) <= 0.02 for r in ws.regions if r.name in names))
 
 
 def check_sorties(result, sorties, path, what: str) -> None:
@@ -266,7 +268,8 @@ def check_sorties(result, sorties, path, what: str) -> None:
         if cause is None and need > ws.battery.usable_wh + 1e-9:
             cause = (f"sortie {s.index} needs {need:.4f} Wh, more than the "
                      f"{ws.battery.usable_wh:.4f} Wh a sortie may use")
-        if cause is None and not (_at_station(ws, pts[0]) and _at_station(ws, pts[-1])):
+        res = result.grid["resolution"]
+        if cause is None and not (_at_station(ws, pts[0], res) and _at_station(ws, pts[-1], res)):
             cause = f"sortie {s.index} does not fly from a station to a station"
     if cause is not None:
         raise InputError(f"{path}: not written: {what}, {cause}")
