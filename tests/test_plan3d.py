@@ -56,6 +56,7 @@ def test_2d_plans_unchanged(cli, name: str) -> None:
     assert run.returncode == 0, run.stderr
     data = json.loads(run.stdout)
     data.pop("timings")
+    data.pop("makespan")  # issue 24's addition to every plan's JSON, not altitude's
     assert "z" not in data["waypoints"][0]
     assert _digest(json.dumps(data, sort_keys=True).encode()) == BEFORE[name]
 

@@ -380,9 +380,9 @@ def path3(points, lap: float = -1.0, stop_angle: float = math.radians(90.0) + 1e
     """Return the :class:`Path3` through ``points`` (N, 3), repeated points dropped; corners
     whose 3-D turn exceeds ``stop_angle`` are stops (as in 2-D).
 
-    >>> p = path3([[0, 0, 1], [4, 0, 1], [4, 0, 1], [4, 0, 4], [0, 0, 4]])
+    >>> p = path3([[0, 0, 1], [4, 0, 1], [4, 0, 1], [4, 0, 4], [0, 0, 1]])
     >>> p.length, p.stops.tolist()
-    (11.0, [7.0, 11.0])
+    (12.0, [7.0, 12.0])
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     keep = np.r_[True, np.any(np.diff(pts, axis=0) != 0, axis=1)]
