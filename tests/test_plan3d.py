@@ -233,3 +233,35 @@ def test_memory_guard_counts_voxels() -> None:
     with pytest.raises(InputError, match=f"{nx} x {ny} x {layers} layers"):
         check_resources(ws, 3, budget)
     check_resources(ws, 3, budget + 1)
+
+
+def test_shipped_line_crossing_climbs_over_the_conductor() -> None:
+    """workspaces/altitude/line_crossing.yaml: feasible in 3-D, its plan crossing the line
+    above the conductor's clearance (a catenary sampled densely here from its own equation),
+    over the hedge's buffer; the same site without heights is infeasible."""
+    from ltlplan.workspace import load_workspace
+
+    path = ROOT / "workspaces" / "altitude" / "line_crossing.yaml"
+    site = yaml.safe_load(path.read_text())
+    r = plan(load_workspace(path))
+    assert r.classification == "feasible", r.reason
+    pts = np.asarray(r.path3d.polyline()[0], dtype=float)
+    line = site["lines"][0]
+    xz = _catenary(0.0, 40.0, line["heights"][0], line["sag"], n=4001)
+    wire = np.column_stack([xz[:, 0], np.full(len(xz), 15.0), xz[:, 1]])
+    crossings = 0
+    for a, b in itertools.pairwise(pts):
+        crossings += (a[1] - 15) * (b[1] - 15) < 0
+        legs = a + np.linspace(0, 1, 401)[:, None] * (b - a)
+        near = np.min(np.linalg.norm(legs[:, None, :] - wire[None, ::10], axis=2))
+        if near < line["clearance"] + 2:  # close: measured against the dense curve
+            d = np.min(np.linalg.norm(legs[:, None, :] - wire[None], axis=2))
+            assert d >= line["clearance"], (a, b, d)
+        over = legs[(legs[:, 1] >= 8 - 1) & (legs[:, 1] <= 9 + 1)]  # the hedge and its buffer
+        assert np.all(over[:, 2] >= 2 + 1), (a, b)
+    assert crossings >= 2  # there and back
+    flat = {k: v for k, v in site.items() if k != "altitude"}
+    flat["start"] = {k: v for k, v in site["start"].items() if k != "z"}
+    flat["lines"] = [{k: line[k] for k in ("name", "points", "clearance")}]
+    flat["obstacles"] = [{k: v for k, v in o.items() if k != "height"} for o in site["obstacles"]]
+    assert plan(workspace_from_dict(flat, "<flat>")).classification == "infeasible"

@@ -38,7 +38,10 @@ def _error(data) -> str:
 
 
 def test_two_d_sites_stay_two_d():
+    """Every shipped site but the 3-D ones (workspaces/altitude/) reads as today's 2-D site."""
     for path in sorted(WORKSPACES.rglob("*.yaml")):
+        if path.parent.name == "altitude":
+            continue
         try:
             ws = load_workspace(path)
         except InputError:
