@@ -222,6 +222,9 @@ def test_sorties_are_timed_with_their_hovers_and_swaps():
     v = team.members[0]
     sorties = v.result.sortie_plan
     assert v.tasks == ("ta", "tb") and len(sorties) >= 2
+    # each sortie takes off and lands inside the pad (a cell that only touches it is no station)
+    assert all(0 <= w.x <= 1 and 0 <= w.y <= 1 for s in sorties
+               for w in (s.waypoints[0], s.waypoints[-1]))
     # recomputed from the sorties: legs at v_cruise, each action's hover, a swap between
     flown = sum(math.dist((p.x, p.y), (q.x, q.y)) for s in sorties
                 for p, q in itertools.pairwise(s.waypoints))

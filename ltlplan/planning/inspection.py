@@ -209,7 +209,9 @@ def _letters(ws: Workspace, sorties: list[Sortie], relaxed: bool = False) -> lis
 def action_polarity(ws: Workspace, polarity: dict[str, int]) -> dict[str, int]:
     """Return the formula's ``polarity`` with each action's region read as its action's AP
     is (an action the formula asks for is done inside its region, so the region is asserted
-    and entered the tube deep; one it forbids keeps the region's own reading).
+    and entered the tube deep; one it forbids keeps the region's own reading), and each
+    station's region asserted unless the formula forbids it (a sortie lands inside a
+    station, not on a cell that only touches it).
 
     >>> from types import SimpleNamespace as S
     >>> action_polarity(S(actions=[S(name="p", at="v")]), {"p": 1})
@@ -220,6 +222,9 @@ def action_polarity(ws: Workspace, polarity: dict[str, int]) -> dict[str, int]:
         sign = polarity.get(action.name)
         if sign == 1 and out.get(action.at, 1) == 1:
             out[action.at] = 1
+    for station in getattr(ws, "stations", ()):
+        if out.get(station.region, 1) == 1:
+            out[station.region] = 1
     return out
 
 
