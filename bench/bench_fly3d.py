@@ -5,9 +5,10 @@ baselines measured in the same run.
 The site is ``workspaces/conductor.yaml`` with heights: 25 m towers, the conductor attached
 at 20 m with a 2 m mid-span sag (``crossing: allowed``, so that only its clearance tube
 round the catenary is forbidden), and the corridor at its 2 m stand-off raised 3 m
-(``offset: 3``), its z band +-0.4 m round the offset catenary. The 3-D path is built by hand
-along the corridor's midline (every metre, the conductor's curve plus the offset, from
-``conductor_curves``): this bench measures the flight, not the planner.
+(``offset: 3``), 3 m wide at a 3 m stand-off, its z band +-1.5 m round the offset catenary.
+Two 3-D paths are flown: the one the 3-D planner plans for the corridor (``plan``, flown by
+``simulate``'s own 3-D loop), and a hand-built one along the corridor's midline (every
+metre, the conductor's curve plus the offset, from ``conductor_curves``) as the baseline.
 
 A run is *inside its tube* when every sample of its body, start to end, has a 3-D depth
 (``region_depth``) >= 0 in the corridor; a run is *safe* when its 3-D clearance to every
@@ -54,7 +55,9 @@ def sites() -> tuple[dict, dict]:
     for ob in tall["obstacles"]:
         ob["height"] = 25.0
     tall["lines"][0].update({"heights": [20.0, 20.0], "sag": 2.0, "crossing": "allowed"})
-    tall["inspections"][0]["offset"] = 3.0
+    # a corridor as a crew gives it: 3 m wide (its band +-1.5 m), its inner edge 1.5 m from
+    # the line (beyond the line's 1 m clearance), 3 m above the conductor
+    tall["inspections"][0].update({"offset": 3.0, "width": 3.0, "standoff": 3.0})
     tall["altitude"] = {"min": 15.0, "max": 27.0, "resolution": 0.5}
     return flat, tall
 
@@ -158,8 +161,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--noise-scale", type=float, default=1.0,
                     help="multiplies the site's noise (sigma, sigma_z), in all three flights")
-    ap.add_argument("--plan", action="store_true",
-                    help="also plan the corridor in 3-D and fly the plan (the hand path's start)")
+    ap.add_argument("--no-plan", action="store_true",
+                    help="skip planning the corridor in 3-D and flying the plan")
     args = ap.parse_args()
     flat, tall = sites()
     ws = workspace_from_dict(tall)
@@ -188,7 +191,7 @@ def main() -> None:
           f"corridor in the plane)  {t2:.1f} s")
     print(f"  flat 3-D, 3-D tube   : {(flat_depth >= 0).mean():6.1%} inside   (one altitude, "
           f"{level[0, 2]:.2f} m; least depth {flat_depth.min():+.3f} m)")
-    if args.plan:
+    if not args.no_plan:
         print(f"  3-D plan, flown      : {planned(tall, xyz, args.runs, args.seed, noise)}")
 
 

@@ -192,3 +192,58 @@ def test_corridor_band_voxels_lie_inside() -> None:
     pts = (centres[:, None, :] + corners[None, :, :]).reshape(-1, 3)
     assert region_depth(region, pts).min() >= -1e-9
     assert region_depth(region, centres).min() >= 0
+
+
+@pytest.mark.parametrize("width", [0.8, 1.2])
+def test_held_band_holds_the_corridor_at_every_column(width: float) -> None:
+    """A corridor band thinner than the site's layers (1 m apart): at the layers as given
+    some columns of the corridor's plan hold no voxel of it tube deep; at the layers
+    held_band picks (the plane unchanged) every such column holds one, and the voxels held
+    at neighbouring columns are joined by moves (the staircase connects), checked here by
+    a breadth-first walk over the held voxels with the grid's own moves."""
+    from dataclasses import replace
+
+    from ltlplan.transys.grid3d import held_band
+
+    data = {"bounds": {"x": [0, 20], "y": [0, 8]}, "grid": {"resolution": 0.25},
+            "start": {"x": 1, "y": 1, "z": 10},
+            "altitude": {"min": 8, "max": 16, "resolution": 1.0},
+            "lines": [{"name": "l", "points": [[0, 4], [20, 4]], "clearance": 1,
+                       "heights": [12, 12], "sag": 2, "crossing": "allowed"}],
+            "inspections": [{"name": "span", "line": "l", "from": 0.1, "to": 0.9,
+                             "standoff": 2.5, "side": "right", "width": width,
+                             "offset": 1}]}
+    ws = workspace_from_dict(data, "<corridor>")
+    tube, polarity = 0.1, {"span": 1, "obs": -1}
+
+    def held_voxels(w):
+        grid = build_grid3d(w, False, polarity, tube=tube)
+        ids = [k for k, s in enumerate(grid.label_sets) if "span" in s]
+        return grid, np.flatnonzero(np.isin(grid.label_ids, ids))
+
+    band = held_band(ws, tube, polarity)
+    assert band.resolution < ws.band.resolution and band.min == ws.band.min
+    coarse_grid, coarse = held_voxels(ws)
+    grid, held = held_voxels(replace(ws, altitude_band=band))
+    assert (grid.nx, grid.ny) == (coarse_grid.nx, coarse_grid.ny)
+    n = grid.nx * grid.ny
+    # the corridor's plan columns: those that hold it at some altitude at the finest layers
+    finest = replace(ws, altitude_band=type(band)(band.min, band.max, band.resolution / 8))
+    _, fine = held_voxels(finest)
+    columns = set((fine % n).tolist())
+    assert columns - set((coarse % n).tolist())  # the coarse layers miss some
+    assert columns <= set((held % n).tolist())
+    # one piece: from any held voxel every other by the grid's moves among held voxels
+    nx_ = grid.nx
+    keep = set(held.tolist())
+    seen, todo = {held[0]}, [int(held[0])]
+    while todo:
+        v = todo.pop()
+        k, c = divmod(v, n)
+        i, j = c % nx_, c // nx_
+        for (di, dj, _), dk in zip(grid.moves, grid.move_dk):
+            w = (k + dk) * n + (j + dj) * nx_ + (i + di)
+            if 0 <= i + di < nx_ and w in keep and w not in seen:
+                seen.add(w)
+                todo.append(w)
+    assert seen == keep

@@ -205,16 +205,22 @@ def _next_resolution(site: _Site, tried: Attempt, relaxed: bool, res: float) -> 
     return finer if unseen else None
 
 
-def _refined(ws: Workspace, res: float) -> Workspace:
-    """``ws`` at resolution ``res``; on a 3-D site its layers refined in proportion (a thin
-    z band needs thin voxels as a thin region needs small cells)."""
-    if res == ws.resolution or not ws.is_3d:
-        return replace(ws, resolution=res)
+def _refined(site: _Site, res: float) -> Workspace:
+    """The site's planned workspace at resolution ``res``; on a 3-D site its layers refined
+    in proportion (a thin z band needs thin voxels as a thin region needs small cells), and
+    further, the plane unchanged, until each z band the formula asserts holds a layer the
+    tube deep (:func:`~ltlplan.transys.grid3d.held_band`)."""
+    ws = site.planned
+    if not ws.is_3d:
+        return ws if res == ws.resolution else replace(ws, resolution=res)
     from ltlplan.geometry.solids import Band
+    from ltlplan.transys.grid3d import held_band
 
     band = ws.band
-    step = band.resolution * res / ws.resolution
-    return replace(ws, resolution=res, altitude_band=Band(band.min, band.max, step))
+    ws = replace(ws, resolution=res, altitude_band=Band(
+        band.min, band.max, band.resolution * res / ws.resolution))
+    held = held_band(replace(ws, regions=site.regions), site.inflate, site.polarity)
+    return ws if held == ws.band else replace(ws, altitude_band=held)
 
 
 def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[Attempt, _Refined]:
@@ -225,17 +231,21 @@ def _solve(site: _Site, relaxed: bool, progress: Progress) -> tuple[Attempt, _Re
     memory)."""
     last, res, refined = None, site.planned.resolution, _Refined(site.planned.resolution, False)
     for k in itertools.count():
-        ws = _refined(site.planned, res)
-        if k:
+        ws = _refined(site, res)
+        if k and continuous_blocker(site.planned, site.spec, relaxed, site.targets):
             # a blocker that no resolution removes: refining would only cost time and memory
-            if continuous_blocker(site.planned, site.spec, relaxed, site.targets):
-                refined = replace(refined, hopeful=False)
-                break
+            refined = replace(refined, hopeful=False)
+            break
+        if k or ws.band != site.planned.band:
             try:
                 check_resources(ws, site.automaton.num_states, site.max_memory, relaxed)
             except InputError as exc:
-                refined = replace(refined, stop=str(exc))
-                break
+                if k == 0 and not relaxed:
+                    raise  # the layers a band needs do not fit: refused as plan() refuses
+                if k:
+                    refined = replace(refined, stop=str(exc))
+                    break
+                ws = site.planned  # the relaxed search on the band as given
         attempt = _attempt(site, ws, relaxed, progress)
         if last is None or attempt.lasso is not None or last.lasso is None:
             last, refined = attempt, replace(refined, finest=res)

@@ -30,7 +30,7 @@ import numpy as np
 
 from ltlplan.geometry import OBS, GridCentres, union_indices
 from ltlplan.geometry.labels import _region_cells, _zone_cells
-from ltlplan.geometry.solids import band_depth, region_depth, solid_of
+from ltlplan.geometry.solids import Band, band_depth, region_depth, solid_of
 from ltlplan.transys.grid import (
     _MOVES4,
     _MOVES8,
@@ -42,7 +42,8 @@ from ltlplan.transys.grid import (
 )
 from ltlplan.workspace import Workspace
 
-__all__ = ["build_grid3d", "labels3", "layer_of", "moves3d", "point_labels3", "voxel_mask"]
+__all__ = ["band_step", "build_grid3d", "held_band", "labels3", "layer_of", "moves3d",
+           "point_labels3", "voxel_mask"]
 
 
 def moves3d(connectivity: int, res: float, dz: float, diagonal: bool = False
@@ -192,6 +193,58 @@ def _band_slope(region) -> float:
     :func:`~ltlplan.geometry.solids.band_depth` scales by it."""
     s_at, z_at = np.asarray(region.z_profile, dtype=float).T
     return float(np.abs(np.diff(z_at) / np.maximum(np.diff(s_at), 1e-12)).max())
+
+
+def band_step(ws: Workspace, tube: float, polarity: dict[str, int] | None = None) -> float:
+    """Return the largest layer spacing at which every z band the formula asserts holds a
+    layer of voxels wholly inside it ``tube`` deep (:func:`_region_voxels`'s test), and
+    along a corridor's sloping band two layers overlapping at every column so that the
+    staircase connects; inf when no asserted region has a z band, <= 0 when no spacing
+    is enough (the plane's cells are too wide for the band's slope).
+
+    A corridor's test keeps |z - c(s)| <= half - tube - dz / 2 - slope x the square's
+    half-diagonal; two layers dz apart both pass at some column iff dz is at most
+    half - tube - slope x half-diagonal. A constant band [lo, hi] surely holds a layer when
+    dz <= (hi - lo) / 2 - tube.
+
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> ws = workspace_from_dict({"bounds": {"x": [0, 4], "y": [0, 4]},
+    ...     "grid": {"resolution": 1}, "start": {"x": 0.5, "y": 0.5},
+    ...     "regions": [{"name": "a", "rect": {"min": [1, 1], "max": [3, 3]}, "z": [4, 5]}]})
+    >>> round(band_step(ws, 0.2, {"a": 1}), 6)
+    0.3
+    """
+    signs = label_polarity(ws, polarity or {})
+    half_diag = ws.resolution / math.sqrt(2.0)
+    need = math.inf
+    for region in ws.regions:
+        if signs.get(region.name, 1) <= 0:
+            continue
+        if region.z is not None:
+            need = min(need, (region.z[1] - region.z[0]) / 2 - tube)
+        elif region.z_profile:
+            need = min(need, region.z_half - tube - _band_slope(region) * half_diag)
+    return need
+
+
+def held_band(ws: Workspace, tube: float, polarity: dict[str, int] | None = None):
+    """Return ``ws.band`` with its layer spacing divided (the plane unchanged) until every
+    asserted z band holds a layer tube deep (:func:`band_step`): the old layers stay among
+    the new. The band as it is when it holds them already, or when no spacing can.
+
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> ws = workspace_from_dict({"bounds": {"x": [0, 4], "y": [0, 4]},
+    ...     "grid": {"resolution": 1}, "start": {"x": 0.5, "y": 0.5},
+    ...     "altitude": {"min": 1, "max": 7, "resolution": 1},
+    ...     "regions": [{"name": "a", "rect": {"min": [1, 1], "max": [3, 3]}, "z": [4, 5]}]})
+    >>> held_band(ws, 0.2, {"a": 1}).resolution
+    0.25
+    """
+    band = ws.band
+    need = band_step(ws, tube, polarity) * (1 - 1e-9)
+    if not need > 0 or band.resolution <= need:
+        return band
+    return Band(band.min, band.max, band.resolution / math.ceil(band.resolution / need))
 
 
 def point_labels3(ws: Workspace, points, relaxed: bool = False) -> list[tuple[str, ...]]:
