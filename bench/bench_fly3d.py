@@ -49,15 +49,17 @@ INSET = 0.5
 
 
 def sites() -> tuple[dict, dict]:
-    """The 2-D conductor site as shipped, and the same with heights and ``offset: 3``."""
+    """The 2-D conductor site with a crew's 3 m corridor, and the same with heights and
+    ``offset: 3``."""
     flat = yaml.safe_load((ROOT / "workspaces" / "conductor.yaml").read_text())
+    # a corridor as a crew gives it: 3 m wide, its inner edge 1.5 m from the line (beyond
+    # the line's 1 m clearance); in the air 3 m above the conductor
+    flat["inspections"][0].update({"width": 3.0, "standoff": 3.0})
     tall = copy.deepcopy(flat)
     for ob in tall["obstacles"]:
         ob["height"] = 25.0
     tall["lines"][0].update({"heights": [20.0, 20.0], "sag": 2.0, "crossing": "allowed"})
-    # a corridor as a crew gives it: 3 m wide (its band +-1.5 m), its inner edge 1.5 m from
-    # the line (beyond the line's 1 m clearance), 3 m above the conductor
-    tall["inspections"][0].update({"offset": 3.0, "width": 3.0, "standoff": 3.0})
+    tall["inspections"][0]["offset"] = 3.0
     tall["altitude"] = {"min": 15.0, "max": 27.0, "resolution": 0.5}
     return flat, tall
 

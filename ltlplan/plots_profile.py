@@ -3,7 +3,8 @@
 Metres along the line's plan (horizontal) against height above the ground (vertical): the
 ground, the towers and other obstacles with a height near the line, every conductor curve at
 both sag extremes with the sweep between them, the clearance tube round them, the corridors'
-bands, and a path's altitude (its points projected on the line). A site without a line with
+bands, and a path's altitude (its points projected on the line, only where the path is
+within :func:`path_band` of it; a crossing of the line marked with its clearance). A site without a line with
 heights is drawn along the path instead.
 """
 
@@ -20,7 +21,7 @@ from ltlplan.geometry.solids import line_sheets
 from ltlplan.style import COLORS
 from ltlplan.workspace import Workspace
 
-__all__ = ["draw_profile", "profile_line", "save_profile"]
+__all__ = ["draw_profile", "path_band", "profile_line", "save_profile"]
 
 #: Obstacles within this many metres (plan) of the line, beyond their radius, are drawn.
 NEAR = 10.0
@@ -123,6 +124,34 @@ def _vertex_rows(path: np.ndarray) -> np.ndarray:
     return np.concatenate([[0], np.cumsum(counts)]).astype(int)
 
 
+def path_band(ws: Workspace, line) -> float:
+    """Return the plan distance from the line within which the profile draws a path: the
+    line's safety radius, or the outer edge of its widest corridor, whichever is farther."""
+    edges = [float(shapely.hausdorff_distance(shapely.LineString(line.core),
+                                              r.shape.geometry.exterior))
+             for r in ws.regions if r.z_profile and getattr(r.shape, "line", None)
+             == tuple(map(tuple, line.core))]
+    return max([line.safety_radius, *edges])
+
+
+def _draw_crossings(ax, line, axis, path: np.ndarray) -> None:
+    """Mark where the path's plan crosses the line's, with its 3-D clearance there (the
+    distance to the conductors less the safety radius)."""
+    from ltlplan.geometry.solids import solid_of
+
+    solid = solid_of(line)
+    for a, b in itertools.pairwise(path):
+        leg = shapely.LineString([a[:2], b[:2]])
+        for q in shapely.get_coordinates(shapely.intersection(leg, axis)):
+            t = float(np.hypot(*(q - a[:2])) / max(float(np.hypot(*(b[:2] - a[:2]))), 1e-12))
+            p = a + t * (b - a)
+            gap = float(solid.distance(p[None])[0]) - line.safety_radius
+            s = float(_along(axis, p[:2])[0])
+            ax.plot([s], [p[2]], "x", color=COLORS["plan"], ms=7)
+            ax.annotate(f"crossing, clearance {gap:+.1f} m", (s, p[2]), xytext=(3, 3),
+                        textcoords="offset points", fontsize=6)
+
+
 def draw_profile(ax, ws: Workspace, points=None, line: str | None = None) -> None:
     """Draw the side view on a matplotlib Axes: along the line ``line`` (default: the
     first with heights) or, without one, along the path ``points`` (n, 3)."""
@@ -140,9 +169,20 @@ def draw_profile(ax, ws: Workspace, points=None, line: str | None = None) -> Non
         dense = _dense(path)
         s = (_along(axis, dense[:, :2]) if chosen is not None else
              np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(dense[:, :2], axis=0).T))]))
-        ax.plot(s, dense[:, 2], color=COLORS["plan"], lw=1.5, label="path altitude")
-        ends = _along(axis, path[:, :2]) if chosen is not None else s[_vertex_rows(path)]
-        ax.plot(ends, path[:, 2], ".", color=COLORS["plan"], ms=4)
+        z = dense[:, 2].copy()
+        ends, vz = (s[_vertex_rows(path)], path[:, 2])
+        if chosen is not None:
+            # away from the line a projection would draw the path where it is not (through
+            # the clearance tube it passes metres aside of): drawn only within the band
+            far = shapely.distance(axis, shapely.points(dense[:, :2])) > path_band(ws, chosen)
+            z[far] = np.nan
+            ends = _along(axis, path[:, :2])
+            vz = np.where(shapely.distance(axis, shapely.points(path[:, :2]))
+                          > path_band(ws, chosen), np.nan, path[:, 2])
+            _draw_crossings(ax, chosen, axis, path)
+        ax.plot(s, z, color=COLORS["plan"], lw=1.5, label="path altitude (near the line)"
+                if chosen is not None else "path altitude")
+        ax.plot(ends, vz, ".", color=COLORS["plan"], ms=4)
         top = max(top, float(path[:, 2].max()))
     band = ws.band
     if band is not None:

@@ -183,3 +183,30 @@ def test_a_graze_is_no_entry_and_a_shallow_dip_between_samples_is():
     # 5 cm between samples; a start off the grid of samples
     dip = [(1.035, 3.4999, 1), (17, 3.4999, 1)]  # no sample lands in the entry
     assert [sorted(a) for a in path_letters3d(ws, dip)] == [[], ["hedge", "obs"], []]
+
+
+def test_profile_draws_a_crossing_path_only_near_the_line() -> None:
+    """A path crossing the line obliquely 3 m above its straight conductor (from 8 m on one
+    side to 8 m on the other): the profile draws its altitude only where the path is within
+    the band of the line (by hand: |y - 10| <= band, so s = x within 10 +- band x 10 / 16),
+    and marks the crossing with its clearance (3 m less the line's safety radius)."""
+    from matplotlib.figure import Figure
+
+    from ltlplan.plots_profile import draw_profile, path_band
+
+    ws = workspace_from_dict({"bounds": {"x": [0, 20], "y": [0, 20]},
+                              "grid": {"resolution": 1}, "start": {"x": 5, "y": 2, "z": 15},
+                              "altitude": {"min": 1, "max": 20, "resolution": 1},
+                              "lines": [{"name": "l", "points": [[0, 10], [20, 10]],
+                                         "clearance": 1, "heights": [12, 12],
+                                         "crossing": "allowed"}]})
+    ax = Figure().subplots()
+    draw_profile(ax, ws, [(5, 2, 15), (15, 18, 15)])
+    drawn = next(ln for ln in ax.get_lines() if str(ln.get_label()).startswith("path altitude"))
+    s, z = (np.asarray(v, dtype=float) for v in drawn.get_data())
+    band = path_band(ws, ws.obstacles[0])
+    seen = np.isfinite(z)
+    assert seen.any() and np.allclose(z[seen], 15)
+    assert np.all(np.abs(s[seen] - 10) <= band * 10 / 16 + 1e-9)
+    texts = [t.get_text() for t in ax.texts]
+    assert f"crossing, clearance {3 - ws.obstacles[0].safety_radius:+.1f} m" in texts
