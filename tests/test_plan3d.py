@@ -187,10 +187,14 @@ def test_3d_mission_files_carry_each_altitude(cli, tmp_path, suffix: str) -> Non
     run = cli("plan", site, "-o", out, "--json")
     assert run.returncode == 0, run.stderr
     zs = [w["z"] for w in json.loads(run.stdout)["waypoints"]]
+    way = json.loads(run.stdout).get("ending", {}).get("heights", [])
     ground = CROSS["origin"]["alt"]
     if suffix == "waypoints":
         rows = [r.split("\t") for r in out.read_text().splitlines()[1:]]
         got = [float(r[10]) for r in rows if r[3] == "16" and r[2] == "3"]
+        # after the waypoints, the way home at its own heights
+        assert got[len(zs):] == pytest.approx(way, abs=1e-3)
+        got = got[:len(zs)]
     elif suffix == "geojson":
         feats = json.loads(out.read_text())["features"]
         got = [f["geometry"]["coordinates"][2] - ground for f in feats
@@ -213,7 +217,7 @@ def test_3d_mission_files_carry_each_altitude(cli, tmp_path, suffix: str) -> Non
 
         text = zipfile.ZipFile(out).read("wpmz/waylines.wpml").decode()
         got = [float(v) for v in re.findall(r"<wpml:executeHeight>([^<]+)<", text)]
-        assert got and set(got) <= set(zs) and max(got) == max(zs)
+        assert got and set(got) <= set(zs) | set(way) and max(got) == max(zs + way)
         return
     assert got == pytest.approx(zs, abs=1e-3)
     assert max(zs) > min(zs)  # the plan climbs: the heights are the waypoints' own
@@ -232,3 +236,63 @@ def test_memory_guard_counts_voxels() -> None:
     with pytest.raises(InputError, match=f"{nx} x {ny} x {layers} layers"):
         check_resources(ws, 3, budget)
     check_resources(ws, 3, budget + 1)
+
+
+HEDGE_WALL = {"bounds": {"x": [0, 10], "y": [0, 4]}, "grid": {"resolution": 0.5},
+              "origin": {"lat": 47.3977, "lon": 8.5456, "alt": 488.0},
+              "start": {"x": 1.0, "y": 2.0, "z": 1.0},
+              "altitude": {"min": 1, "max": 5, "resolution": 0.5},
+              "obstacles": [{"name": "hedge", "polygon": [[4.5, 0], [5.5, 0], [5.5, 4],
+                                                          [4.5, 4]],
+                             "safety_buffer": 0.3, "height": 2.0}],
+              "regions": [{"name": "goal", "rect": {"min": [8, 1], "max": [9.5, 3]},
+                           "z": [0.5, 1.6]}],
+              "spec": "G !obs & F goal"}
+
+
+@pytest.mark.parametrize("end", ["auto", "rtl"])
+def test_3d_way_home_climbs_over_the_hedge(end: str) -> None:
+    """A hedge 2 m tall across the whole site between the goal (low, 0.5-1.6 m) and home:
+    the way home must climb over it. It is found (rtl), ends at home at the start's
+    height, rises above the hedge's top, and keeps the safety radius: recomputed here on
+    dense samples by shapely's plan distance to the hedge and the height gap over its
+    top."""
+    import shapely
+
+    from ltlplan.planning.ending import plan_ending
+
+    ws = workspace_from_dict(HEDGE_WALL)
+    r = plan(ws)
+    assert r.classification == "feasible"
+    e = plan_ending(r, end, ws.start[:2])
+    assert e.kind == "rtl", e.warnings
+    assert len(e.heights) == len(e.waypoints)
+    assert e.waypoints[-1] == (1.0, 2.0) and e.heights[-1] == pytest.approx(1.0)
+    last = r.waypoints[-1]
+    way = np.array([(last.x, last.y, last.z),
+                    *((x, y, z) for (x, y), z in zip(e.waypoints, e.heights))])
+    assert way[:, 2].max() > 2.0
+    dense = np.vstack([np.linspace(a, b, 400) for a, b in itertools.pairwise(way)])
+    hedge = shapely.Polygon(HEDGE_WALL["obstacles"][0]["polygon"])
+    plan_gap = shapely.distance(hedge, shapely.points(dense[:, :2]))
+    gap = np.hypot(plan_gap, np.maximum(0.0, dense[:, 2] - 2.0))
+    assert gap.min() >= ws.obstacles[0].safety_radius
+
+
+def test_3d_way_home_written_at_its_altitudes(cli, tmp_path) -> None:
+    """The written WPL file (read back here by its columns) flies the way home after the
+    mission's waypoints at each of its points' own altitude, the climb over the hedge
+    included."""
+    from ltlplan.planning.ending import plan_ending
+
+    site = tmp_path / "wall.yaml"
+    site.write_text(yaml.safe_dump(HEDGE_WALL))
+    out = tmp_path / "m.waypoints"
+    run = cli("plan", site, "-o", out, "--end", "rtl")
+    assert run.returncode == 0, run.stderr
+    ws = workspace_from_dict(HEDGE_WALL)
+    e = plan_ending(plan(ws), "rtl", ws.start[:2])
+    rows = [r.split("\t") for r in out.read_text().splitlines()[1:]]
+    nav = [float(r[10]) for r in rows if r[3] == "16" and r[2] == "3"]
+    assert nav[-len(e.heights):] == pytest.approx(list(e.heights), abs=1e-3)
+    assert any(r[3] == "20" for r in rows)  # the RTL item after the way home

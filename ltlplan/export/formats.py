@@ -276,8 +276,10 @@ def mission_points(result: PlanResult, waypoints, ending: Ending, home) -> list:
     if has_z(waypoints):
         z = float(waypoints[-1].z)
         start = (*home, export_altitude(result.workspace))
+        way_z = list(getattr(ending, "heights", ()) or ()) or [z] * len(ending.path.home)
         return replace(LassoPath.of(waypoints, start, z=True),
-                       home=tuple((*p, z) for p in ending.path.home)).vertices()
+                       home=tuple((*p, h) for p, h in zip(ending.path.home, way_z,
+                                                          strict=True))).vertices()
     return replace(LassoPath.of(waypoints, home), home=ending.path.home).vertices()
 
 
@@ -295,7 +297,8 @@ def _check_altitudes(path, fmt: str, back, job: MissionJob) -> None:
         meant = [float(w.z) for w in job.waypoints]
         if fmt not in ("csv", "json") and job.ending is not None:
             last = altitude_of(job.waypoints[-1], spec)
-            meant += [last] * len(job.ending.path.home)
+            meant += (list(job.ending.heights) if getattr(job.ending, "heights", ())
+                      else [last] * len(job.ending.path.home))
     got = list(back.alts)
     if len(got) != len(meant) or any(abs(a - b) > 1e-3 for a, b in zip(got, meant)):
         raise InputError(f"{path}: not written: read back, its altitudes are not the "

@@ -263,9 +263,13 @@ def mission_items(
         items.append(MissionItem(CMD_DO_JUMP, FRAME_MISSION,
                                  (float(first_suffix_seq), float(spec.laps - 1), 0.0, 0.0),
                                  role="jump"))
+    # a 3-D way home flies each of its points at its own altitude
+    way_z = tuple(getattr(ending, "heights", ()) or ()) if ending is not None else ()
     for k, (lat, lon) in enumerate(coords[len(waypoints):], start=len(waypoints)):
+        i = k - len(waypoints)
         items.append(MissionItem(CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT, at(k),
-                                 lat, lon, last_alt, role="return"))
+                                 lat, lon, way_z[i] if i < len(way_z) else last_alt,
+                                 role="return"))
     last_lat, last_lon = coords[len(waypoints) - 1]
     if kind == "rtl":
         items.append(MissionItem(CMD_NAV_RETURN_TO_LAUNCH, FRAME_MISSION, role="rtl"))
@@ -448,6 +452,14 @@ def _ending_points(waypoints: Sequence[Waypoint], ending) -> list[tuple[float, f
     return [(float(waypoints[-1].x), float(waypoints[-1].y)), *ending.path.home]
 
 
+def _ending_heights(waypoints: Sequence[Waypoint], ending, spec: MissionSpec) -> list[float]:
+    """The altitude of each of :func:`_ending_points`: the last waypoint's, then a 3-D way
+    home's own (``ending.heights``), else the last waypoint's again."""
+    last = altitude_of(waypoints[-1], spec)
+    way = list(getattr(ending, "heights", ()) or ()) or [last] * len(ending.path.home)
+    return [last, *way]
+
+
 def geojson_text(
     waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy=None, ending: Ending | None = None,
     margins: Sequence[dict] = (),
@@ -497,10 +509,11 @@ def geojson_text(
         })
     if ending is not None:
         line = latlon_many(_ending_points(waypoints, ending), spec.origin)
-        flight = ground + altitude_of(waypoints[-1], spec)
-        geometry = ({"type": "LineString", "coordinates": [[lo, la, flight] for la, lo in line]}
+        ups = [ground + z for z in _ending_heights(waypoints, ending, spec)]
+        geometry = ({"type": "LineString", "coordinates": [[lo, la, up] for (la, lo), up
+                                                           in zip(line, ups, strict=True)]}
                     if len(line) > 1 else
-                    {"type": "Point", "coordinates": [line[0][1], line[0][0], flight]})
+                    {"type": "Point", "coordinates": [line[0][1], line[0][0], ups[0]]})
         features.append({"type": "Feature", "geometry": geometry,
                          "properties": {"name": "ending", "role": "ending", **ending.to_dict(),
                                         "alt_rel": spec.altitude}})
@@ -623,13 +636,13 @@ def kml_text(waypoints: Sequence[Waypoint], spec: MissionSpec, path_xy=None,
                   {"role": "path", "margin_entries": _margin_text(margins)},
                   "LineString", [(lat, lon, ground + rel) for lat, lon, rel in path])
     if ending is not None:
-        flight = ground + altitude_of(waypoints[-1], spec)
+        ups = [ground + z for z in _ending_heights(waypoints, ending, spec)]
         line = latlon_many(_ending_points(waypoints, ending), spec.origin)
         clearance = "" if ending.clearance is None else repr(float(ending.clearance))
         placemark(doc, "ending", ending.note,
                   {"role": "ending", "kind": ending.kind, "clearance": clearance},
                   "LineString" if len(line) > 1 else "Point",
-                  [(lat, lon, flight) for lat, lon in line])
+                  [(lat, lon, up) for (lat, lon), up in zip(line, ups, strict=True)])
     ET.indent(root)
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             + ET.tostring(root, encoding="unicode") + "\n")

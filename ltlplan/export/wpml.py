@@ -198,10 +198,12 @@ def sortie_of(waypoints: Sequence[Waypoint], spec: MissionSpec, ending: Ending |
             points.append(p)
             heights.append(z)
         acts.setdefault(len(points) - 1, []).extend(actions.get(k, ()))
-    for p in home:
-        if points[-1] != tuple(p):
+    way_z = tuple(getattr(ending, "heights", ()) or ()) if home else ()
+    for i, p in enumerate(home):
+        z = float(way_z[i]) if i < len(way_z) else heights[-1]
+        if points[-1] != tuple(p) or heights[-1] != z:
             points.append((float(p[0]), float(p[1])))
-            heights.append(heights[-1])
+            heights.append(z)
     own = has_z(waypoints)  # a 3-D plan: each point at its own height
     return KmzSortie(tuple(points), {k: v for k, v in acts.items() if v}, kind,
                      tuple(heights) if own else ())

@@ -83,14 +83,20 @@ class Ending:
     note: str = ""
     requested: str = ""
     warnings: tuple[str, ...] = ()
+    #: a 3-D plan's way home: each of ``waypoints``' altitude (m above ground), else ()
+    heights: tuple[float, ...] = ()
 
     def to_dict(self) -> dict:
-        """Return ``{kind, clearance, note}``, the ``ending`` of ``plan --json``.
+        """Return ``{kind, clearance, note}`` (and ``heights`` on a 3-D way home), the
+        ``ending`` of ``plan --json``.
 
         >>> Ending("rtl", clearance=0.5, note="n").to_dict()
         {'kind': 'rtl', 'clearance': 0.5, 'note': 'n'}
         """
-        return {"kind": self.kind, "clearance": self.clearance, "note": self.note}
+        out = {"kind": self.kind, "clearance": self.clearance, "note": self.note}
+        if self.heights:  # a 3-D way home: each point's altitude
+            out["heights"] = list(self.heights)
+        return out
 
     def check_writable(self, path) -> None:
         """Raise :class:`~ltlplan.exceptions.InputError` (exit 2) naming what breaks when
@@ -313,7 +319,9 @@ def _grid_way(judge: _Judge, start_xy, home_xy, required: float, invariants: boo
     own search (:func:`~ltlplan.synth.search.find_lasso`). With ``word`` (the mission's
     letters up to its last point) the automaton starts where the mission leaves it
     (:meth:`~ltlplan.spec.automaton.Automaton.resumed`): the way keeps what the flight
-    already owes (``G (photo -> G !yard)`` once the photo is taken)."""
+    already owes (``G (photo -> G !yard)`` once the photo is taken). From a 3-D start
+    (x, y, z) to a 3-D home the way is searched on voxels (:func:`_way_site3`), its points
+    the voxels' centres (x, y, z)."""
     home_ap = _home_ap(judge.ws.aps)
     formula = spot_tool.parse_formula(_way_formula(judge, home_ap, invariants))
     automaton = buchi(formula)
@@ -322,17 +330,23 @@ def _grid_way(judge: _Judge, start_xy, home_xy, required: float, invariants: boo
         if not states:
             return None
         automaton = automaton.resumed(states)
-    site = _way_site(judge, start_xy, home_xy, required, home_ap)
+    three = len(start_xy) == 3  # a 3-D plan's way: on voxels, from (x, y, z) to (x, y, z)
+    site = (_way_site3 if three else _way_site)(judge, start_xy, home_xy, required, home_ap)
     polarity = spot_tool.polarities(formula)
     if optimistic:
         polarity = {ap: -sign for ap, sign in label_polarity(site, polarity).items()}
-    grid = build_grid(site, judge.relaxed, polarity)
+    if three:
+        from ltlplan.transys.grid3d import build_grid3d
+
+        grid = build_grid3d(site, judge.relaxed, polarity)
+    else:
+        grid = build_grid(site, judge.relaxed, polarity)
     lasso, _, _ = find_lasso(backend_for(grid.num_cells, automaton.num_states), grid,
                              automaton)
     if lasso is None:
         return None
-    cells = np.asarray([*lasso.prefix, lasso.suffix[0]], dtype=np.int64)
-    return [tuple(c) for c in grid.centers(cells // automaton.num_states).tolist()]
+    cells = np.asarray([*lasso.prefix, lasso.suffix[0]], dtype=np.int64) // automaton.num_states
+    return [tuple(c) for c in (grid.points(cells) if three else grid.centers(cells)).tolist()]
 
 
 def _box_samples(p: np.ndarray, qs: np.ndarray, counts: np.ndarray, box):
@@ -552,10 +566,81 @@ def _try(judge: _Judge, kind: str, mission, home, required: float):
     """Return (way, clearance, None) for the ending ``kind`` when it keeps the conditions,
     else (None, None, the cause)."""
     if kind == "rtl" and judge.three:
-        return None, None, ("a 3-D plan's way home is not planned yet (issue 23: land or "
-                            "loiter at the last waypoint)")
+        return _rtl3(judge, mission, (*home[:2], judge.ws.start3[2]), required)
     return (_rtl(judge, mission, home, required) if kind == "rtl"
             else _at_last(judge, kind, mission, required))
+
+
+def _way_site3(judge: _Judge, last, home, required: float, home_ap: str):
+    """The 3-D site the way home is searched on (:func:`_way_site` on voxels): starting at
+    the last waypoint's voxel, the home voxel (its cell, its layer's z interval) the region
+    ``home_ap``."""
+    ws, res = judge.ws, judge.resolution
+    site = replace(ws, resolution=res, labels="conservative", start_z=float(last[2]),
+                   start=(float(last[0]), float(last[1]), ws.start[2]))
+    band = site.band
+    layers = np.asarray(band.layers)
+    k = int(np.argmin(np.abs(layers - home[2])))
+    cell, nx = cell_of(site, *home[:2]), site.shape[0]
+    x0, y0 = ws.bounds[0] + (cell % nx) * res, ws.bounds[1] + (cell // nx) * res
+    hz = band.resolution / 2
+    voxel = Region(home_ap, Rect((x0, y0), (x0 + res, y0 + res)),
+                   z=(max(0.0, layers[k] - hz), layers[k] + hz))
+    return robustness.inflated(replace(site, regions=(*ws.regions, voxel)), required,
+                               keep=judge.targets)
+
+
+def _shorten3(judge: _Judge, points: list, required: float) -> list:
+    """``points`` (x, y, z) with those a straight 3-D leg can skip removed (greedy, as
+    :func:`_shorten`), each shortcut kept only when its exact 3-D clearance keeps
+    ``required`` and its letters the propositional invariants."""
+    def fine(i: int, j: int) -> bool:
+        leg = [points[i], points[j]]
+        c = judge.clearance(leg)
+        return ((c is None or c >= required - 1e-9)
+                and all(judge.letter_ok(a) for a in judge.letters(leg)))
+
+    keep = greedy_shortcut(len(points), lambda i, js: np.array([fine(i, int(j)) for j in js]),
+                           chunk=_SHORTCUT_CHUNK)
+    return [points[k] for k in keep]
+
+
+def _rtl3(judge: _Judge, mission, home, required: float):
+    """The 3-D :func:`_rtl`: the straight 3-D leg home when it keeps the conditions, else
+    the way through the voxel grid (the plan's labels, then the most favourable ones),
+    shortened in 3-D; each judged on the whole mission's 3-D word and exact clearances.
+    Returns (way (x, y, z) after the last point, its clearance, None) or (None, None, the
+    cause)."""
+    last = tuple(map(float, mission[-1]))
+    word = judge.letters(mission)
+    at_home = judge.letters([home])[-1]
+    if judge.keeps(word, word[-1]) and not judge.keeps(word, at_home):
+        return None, None, (f"landing at home (labels: {', '.join(at_home) or 'none'}) "
+                            f"breaks {judge.judged_text}")
+    cause = None
+    ways = [[last, home]]
+    for optimistic in (False, True):
+        for way in ways:
+            points = [last, *way[1:]]
+            if points[-1] != home:
+                points.append(home)
+            points = [p for k, p in enumerate(points) if k == 0 or p != points[k - 1]]
+            for candidate in (_shorten3(judge, points, required), points):
+                clearance = judge.clearance(candidate)
+                if clearance is not None and clearance < required - 1e-9:
+                    name, c = judge.nearest(candidate)
+                    cause = cause or (f"the way home comes within {c:.2f} m of the "
+                                      f"{judge.radius_name} of {name}, less than "
+                                      f"{required:.2f} m")
+                    continue
+                flown = judge.letters(list(mission) + candidate[1:])
+                if judge.keeps(flown, flown[-1]):
+                    return tuple(candidate[1:]), clearance, None
+                cause = cause or f"the way home and landing at home break {judge.judged_text}"
+        way = _grid_way(judge, last, home, required, optimistic=optimistic, word=word)
+        ways = [] if way is None else [way]
+    return None, None, cause or (f"no way home through the voxel grid keeps {required:.2f} m "
+                                 f"beyond every {judge.radius_name} and {judge.judged_text}")
 
 
 def _done(kind: str, way, last) -> str:
@@ -629,7 +714,10 @@ def plan_ending(result: PlanResult, end: str, home_xy: Sequence[float], laps: in
     note = _note(judge, kind, laps, way, clearance, required, word)
     if warnings:
         note = f"rtl not taken: {warnings[0].split(': ', 3)[3]}. {note}"
-    return Ending(kind, tuple(way), clearance, note, end, tuple(warnings))
+    # a 3-D way home: the plane's points as a 2-D one's, each altitude beside them
+    heights = tuple(float(p[2]) for p in way) if judge.three else ()
+    way = tuple((float(p[0]), float(p[1])) for p in way)
+    return Ending(kind, way, clearance, note, end, tuple(warnings), heights)
 
 
 def ending_holds(result: PlanResult, ending: Ending, waypoints, way, laps: int = 1,
@@ -649,7 +737,11 @@ def ending_holds(result: PlanResult, ending: Ending, waypoints, way, laps: int =
                 else max(0.0, min(judge.inflate, plan_clearance)))
     mission = dedupe(LassoPath.of(waypoints, home, laps, z=judge.three).vertices(close=False))[0]
     judge.judge_whole(judge.letters(mission))
-    points = [mission[-1], *map(tuple, way)] if ending.kind == "rtl" else [mission[-1]]
+    way = [tuple(map(float, p)) for p in way]
+    if judge.three and ending.kind == "rtl":
+        z = ending.heights if len(ending.heights) == len(way) else [mission[-1][2]] * len(way)
+        way = [(*p[:2], float(h)) for p, h in zip(way, z, strict=True)]
+    points = [mission[-1], *way] if ending.kind == "rtl" else [mission[-1]]
     clearance = judge.clearance(points)
     if clearance is not None and clearance < required - 1e-9:
         name, c = judge.nearest(points)
