@@ -296,3 +296,58 @@ def test_3d_way_home_written_at_its_altitudes(cli, tmp_path) -> None:
     nav = [float(r[10]) for r in rows if r[3] == "16" and r[2] == "3"]
     assert nav[-len(e.heights):] == pytest.approx(list(e.heights), abs=1e-3)
     assert any(r[3] == "20" for r in rows)  # the RTL item after the way home
+
+
+def test_memory_guard_prices_the_relaxed_voxel_product() -> None:
+    """The relaxed search's CSR product on voxels: its edges, built here, are within the
+    guard's bound (voxel moves x automaton states per product state), and a budget that
+    the plane's pricing would pass but the bound does not is refused in one line, before
+    anything is built."""
+    from ltlplan.exceptions import InputError
+    from ltlplan.planning.resources import check_resources, csr_moves, estimate_bytes
+    from ltlplan.spec.automaton import buchi
+    from ltlplan.transys.grid3d import build_grid3d
+    from ltlplan.transys.product import build_product
+
+    ws = workspace_from_dict(HEDGE, "<hedge>")
+    automaton = buchi("G !obs & F goal")
+    q = automaton.num_states
+    grid = build_grid3d(ws, True)
+    product = build_product(grid, automaton)
+    assert product.csr.nnz <= grid.num_cells * q * (csr_moves(ws, q, True) + 1)
+    cells = grid.num_cells
+    budget = estimate_bytes(cells, q, csr_moves(ws, q, True), True) - 1
+    assert estimate_bytes(cells, q, ws.connectivity, True) <= budget
+    with pytest.raises(InputError) as err:
+        check_resources(ws, q, budget, relaxed=True)
+    assert "\n" not in str(err.value) and "layers" in str(err.value)
+    check_resources(ws, q, budget)  # the search proper (not relaxed) fits
+
+
+def test_thin_sagging_corridor_planned_inside_its_band() -> None:
+    """A 1 m corridor 1 m above a conductor sagging 2 m over 20 m, layers 0.5 m apart as
+    given (the band less the tube holds none): planned feasible, and every point of the
+    flown path from the start to the corridor's end, sampled every 5 cm, lies in the
+    corridor's prism and band (region_depth >= 0): the layers the planner picks hold the
+    band and the 3-D shortcuts do not cut the catenary's chord out of it."""
+    from ltlplan.geometry.solids import region_depth
+
+    data = {"bounds": {"x": [0, 20], "y": [0, 8]}, "grid": {"resolution": 0.25},
+            "altitude": {"min": 10, "max": 15, "resolution": 0.5},
+            "lines": [{"name": "l", "points": [[0, 4], [20, 4]], "clearance": 1,
+                       "heights": [12, 12], "sag": 2, "crossing": "allowed"}],
+            "inspections": [{"name": "span", "line": "l", "from": 0.1, "to": 0.9,
+                             "standoff": 2.5, "side": "right", "width": 1.0, "offset": 1}],
+            "spec": "G !obs & F (span_start & (span U span_end))"}
+    probe = workspace_from_dict({**data, "start": {"x": 1, "y": 1}}, "<thin>")
+    span = next(r for r in probe.regions if r.name == "span")
+    # the start inside the corridor, at its band's centre there (2.6 m along the line)
+    data["start"] = {"x": 2.6, "y": 1.5, "z": float(np.interp(2.6, *np.array(
+        span.z_profile).T))}
+    ws = workspace_from_dict(data, "<thin>")
+    r = plan(ws)
+    assert r.classification == "feasible", r.reason
+    pts = np.array([ws.start3, *((w.x, w.y, w.z) for w in r.waypoints)])
+    dense = np.vstack([np.linspace(a, b, max(2, int(np.linalg.norm(b - a) / 0.05) + 1))
+                       for a, b in itertools.pairwise(pts)])
+    assert region_depth(span, dense).min() >= 0

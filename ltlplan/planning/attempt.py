@@ -12,7 +12,7 @@ not (:func:`margin_cells`).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -200,9 +200,14 @@ def _finish3d(mission: Mission, planned: Workspace, grid: GridTS, found: tuple,
     product): voxel centres, 3-D shortcuts, the 3-D verification from the start's (x, y, z)."""
     from ltlplan.paths.verify3d import verify_lasso3d
     from ltlplan.paths.waypoints import run_waypoints3
+    from ltlplan.transys.grid3d import z_tubed
 
     lasso, stats, product = found
     q = mission.automaton.num_states
+    if tubed is not None:
+        # the shortcuts keep the z bands as the tube reads them, as the verifier does
+        tubed = replace(tubed, regions=z_tubed(tubed.regions, mission.polarity,
+                                               mission.inflate))
     prefix = _run_points3(planned, grid, q, lasso.prefix, relaxed)
     suffix = _run_points3(planned, grid, q, lasso.suffix, relaxed)
     waypoints = tuple(run_waypoints3(planned, [(p.x, p.y, p.z, p.labels) for p in prefix],

@@ -214,9 +214,15 @@ def _refined(site: _Site, res: float) -> Workspace:
     if not ws.is_3d:
         return ws if res == ws.resolution else replace(ws, resolution=res)
     from ltlplan.geometry.solids import Band
-    from ltlplan.transys.grid3d import held_band
+    from ltlplan.transys.grid3d import band_step, held_band
 
     band = ws.band
+    tubed = replace(ws, resolution=res, regions=site.regions)
+    if 0 < band_step(tubed, site.inflate, site.polarity) < band.resolution:
+        # the asserted bands decide the layers (held_band, at this plane): halving them
+        # with the cells as well would multiply the voxels for nothing the bands need
+        return replace(ws, resolution=res, altitude_band=held_band(tubed, site.inflate,
+                                                                   site.polarity))
     ws = replace(ws, resolution=res, altitude_band=Band(
         band.min, band.max, band.resolution * res / ws.resolution))
     held = held_band(replace(ws, regions=site.regions), site.inflate, site.polarity)

@@ -140,6 +140,25 @@ def finest_fitting_resolution(ws: Workspace, num_q: int, budget: int,
 QUICK_STATES = 4_000_000
 
 
+def csr_moves(ws: Workspace, num_q: int, relaxed: bool = False) -> int:
+    """Return the ``connectivity`` :func:`estimate_bytes` prices the CSR product of ``ws``
+    by: the plane's own, but on a 3-D site's relaxed search (the CSR product of millions
+    of voxels) the voxel moves (the plane's, up, down and the hover) times one edge per
+    automaton state each, a bound (a voxel product's edges per state exceed the plane fit's
+    several times: 236 M edges for 7.4 M states on bench_fly3d's thin corridor).
+
+    >>> from ltlplan.workspace import workspace_from_dict
+    >>> ws = workspace_from_dict({"bounds": {"x": [0, 2], "y": [0, 2]},
+    ...     "grid": {"resolution": 1}, "start": {"x": 0.5, "y": 0.5, "z": 1},
+    ...     "altitude": {"min": 1, "max": 3, "resolution": 1}})
+    >>> csr_moves(ws, 4), csr_moves(ws, 4, relaxed=True)
+    (8, 43)
+    """
+    if relaxed and _layers(ws) > 1:
+        return (ws.connectivity + 3) * num_q - 1
+    return ws.connectivity
+
+
 def check_resources(ws: Workspace, num_q: int, max_memory: int | None = None,
                     relaxed: bool = False) -> None:
     """Raise InputError, naming the grid and a resolution that fits and plans in seconds
@@ -148,7 +167,7 @@ def check_resources(ws: Workspace, num_q: int, max_memory: int | None = None,
     relaxed search's CSR product)."""
     nx, ny = ws.shape
     cells = nx * ny * _layers(ws)  # a 3-D site's voxels
-    need = estimate_bytes(cells, num_q, ws.connectivity, relaxed)
+    need = estimate_bytes(cells, num_q, csr_moves(ws, num_q, relaxed), relaxed)
     budget = available_bytes() if max_memory is None else max_memory
     if need <= budget:
         return

@@ -42,8 +42,17 @@ from ltlplan.transys.grid import (
 )
 from ltlplan.workspace import Workspace
 
-__all__ = ["band_step", "build_grid3d", "held_band", "labels3", "layer_of", "moves3d",
-           "point_labels3", "voxel_mask"]
+__all__ = [
+    "band_step",
+    "build_grid3d",
+    "held_band",
+    "labels3",
+    "layer_of",
+    "moves3d",
+    "point_labels3",
+    "voxel_mask",
+    "z_tubed",
+]
 
 
 def moves3d(connectivity: int, res: float, dz: float, diagonal: bool = False
@@ -245,6 +254,29 @@ def held_band(ws: Workspace, tube: float, polarity: dict[str, int] | None = None
     if not need > 0 or band.resolution <= need:
         return band
     return Band(band.min, band.max, band.resolution / math.ceil(band.resolution / need))
+
+
+def z_tubed(regions, polarity, tube: float) -> tuple:
+    """Return ``regions`` with their z bands read through the tube as the grid reads them
+    (:func:`_region_voxels`, :func:`~ltlplan.paths.verify3d.verify_lasso3d`): shrunk by
+    ``tube`` where the formula only asserts the region, grown where it only negates it (the
+    plan shapes come through :func:`~ltlplan.geometry.labels.tube_regions` already).
+
+    >>> from ltlplan.geometry import Rect, Region
+    >>> z_tubed([Region("a", Rect((0.0, 0.0), (1.0, 1.0)), z=(2.0, 6.0))], {"a": 1}, 0.5)[0].z
+    (2.5, 5.5)
+    """
+    from dataclasses import replace
+
+    out = []
+    for r in regions:
+        grow = {1: -tube, -1: tube}.get((polarity or {}).get(r.name), 0.0) if tube > 0 else 0.0
+        if grow and r.z is not None:
+            r = replace(r, z=(r.z[0] - grow, r.z[1] + grow))
+        elif grow and r.z_profile:
+            r = replace(r, z_half=r.z_half + grow)
+        out.append(r)
+    return tuple(out)
 
 
 def point_labels3(ws: Workspace, points, relaxed: bool = False) -> list[tuple[str, ...]]:
