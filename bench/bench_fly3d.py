@@ -195,6 +195,15 @@ def main() -> None:
           f"{level[0, 2]:.2f} m; least depth {flat_depth.min():+.3f} m)")
     if not args.no_plan:
         print(f"  3-D plan, flown      : {planned(tall, xyz, args.runs, args.seed, noise)}")
+        # the flight issue's own corridor: 0.8 m wide at 2 m, its band +-0.4 m (less the
+        # tube, 0.12 m), thinner than the site's 0.5 m layers
+        thin = copy.deepcopy(tall)
+        thin["inspections"][0].update({"width": 0.8, "standoff": 2.0})
+        txy = midline(thin)
+        tz = conductor_z(workspace_from_dict(thin), txy) + 3.0
+        t0 = time.perf_counter()
+        line = planned(thin, np.c_[txy, tz], args.runs, args.seed, noise)
+        print(f"  3-D plan, 0.8 m band : {line}  {time.perf_counter() - t0:.1f} s")
 
 
 if __name__ == "__main__":
