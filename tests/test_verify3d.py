@@ -210,3 +210,37 @@ def test_profile_draws_a_crossing_path_only_near_the_line() -> None:
     assert np.all(np.abs(s[seen] - 10) <= band * 10 / 16 + 1e-9)
     texts = [t.get_text() for t in ax.texts]
     assert f"crossing, clearance {3 - ws.obstacles[0].safety_radius:+.1f} m" in texts
+
+
+def test_vertex_inside_a_zone_reads_inside() -> None:
+    """Polylines whose middle vertex (once doubled, a hover) sits inside a zone: a pole
+    without height, a drum and a shed with heights, a sagging conductor's tube, a region's
+    z band. The exact word equals the word of dense samples read point by point
+    (point_labels3), and holds the zone at the vertex: no leave-and-re-enter there."""
+    from ltlplan.spec.automaton import collapse
+    from ltlplan.transys.grid3d import point_labels3
+
+    ws = workspace_from_dict({
+        "bounds": {"x": [0, 20], "y": [0, 10]}, "grid": {"resolution": 1},
+        "start": {"x": 0.5, "y": 0.5, "z": 1}, "altitude": {"min": 1, "max": 8, "resolution": 1},
+        "obstacles": [{"name": "pole", "center": [5, 5], "radius": 0.3, "safety_radius": 0.8},
+                      {"name": "drum", "center": [12, 5], "radius": 1.0, "safety_radius": 1.5,
+                       "height": 3},
+                      {"name": "shed", "polygon": [[15, 2], [18, 2], [18, 4], [15, 4]],
+                       "height": 2.5, "safety_buffer": 0.5}],
+        "lines": [{"name": "w", "points": [[0, 8], [20, 8]], "clearance": 0.7,
+                   "heights": [6, 6], "sag": 1, "crossing": "allowed"}],
+        "regions": [{"name": "g", "rect": {"min": [8, 1], "max": [11, 4]}, "z": [2, 4]}]})
+    rng = np.random.default_rng(3)
+    targets = [(5, 5, 3), (12, 5, 2), (12, 5, 3.6), (16.5, 3, 2), (10, 8, 5.7), (9.5, 2.5, 3)]
+    for k in range(36):
+        c = np.array(targets[k % len(targets)], float) + rng.normal(0, 0.2, 3)
+        a = np.r_[rng.uniform(0, 20), rng.uniform(0, 10), rng.uniform(1, 8)]
+        b = np.r_[rng.uniform(0, 20), rng.uniform(0, 10), rng.uniform(1, 8)]
+        pts = np.vstack([a, c, b]) if k % 3 else np.vstack([a, c, c, b])
+        dense = np.vstack([np.linspace(p, q, 2001)[:-1] for p, q in itertools.pairwise(pts)]
+                          + [pts[-1:]])
+        got = [frozenset(x) for x in path_letters3d(ws, pts)]
+        assert got == [frozenset(x) for x in collapse(point_labels3(ws, dense))]
+        here = frozenset(point_labels3(ws, [c])[0])
+        assert any(here <= letter for letter in got)
