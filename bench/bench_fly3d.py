@@ -5,9 +5,10 @@ baselines measured in the same run.
 The site is ``workspaces/conductor.yaml`` with heights: 25 m towers, the conductor attached
 at 20 m with a 2 m mid-span sag (``crossing: allowed``, so that only its clearance tube
 round the catenary is forbidden), and the corridor at its 2 m stand-off raised 3 m
-(``offset: 3``), its z band +-0.4 m round the offset catenary. The 3-D path is built by hand
-along the corridor's midline (every metre, the conductor's curve plus the offset, from
-``conductor_curves``): this bench measures the flight, not the planner.
+(``offset: 3``), 3 m wide at a 3 m stand-off, its z band +-1.5 m round the offset catenary.
+Two 3-D paths are flown: the one the 3-D planner plans for the corridor (``plan``, flown by
+``simulate``'s own 3-D loop), and a hand-built one along the corridor's midline (every
+metre, the conductor's curve plus the offset, from ``conductor_curves``) as the baseline.
 
 A run is *inside its tube* when every sample of its body, start to end, has a 3-D depth
 (``region_depth``) >= 0 in the corridor; a run is *safe* when its 3-D clearance to every
@@ -48,8 +49,12 @@ INSET = 0.5
 
 
 def sites() -> tuple[dict, dict]:
-    """The 2-D conductor site as shipped, and the same with heights and ``offset: 3``."""
+    """The 2-D conductor site with a crew's 3 m corridor, and the same with heights and
+    ``offset: 3``."""
     flat = yaml.safe_load((ROOT / "workspaces" / "conductor.yaml").read_text())
+    # a corridor as a crew gives it: 3 m wide, its inner edge 1.5 m from the line (beyond
+    # the line's 1 m clearance); in the air 3 m above the conductor
+    flat["inspections"][0].update({"width": 3.0, "standoff": 3.0})
     tall = copy.deepcopy(flat)
     for ob in tall["obstacles"]:
         ob["height"] = 25.0
@@ -158,8 +163,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--noise-scale", type=float, default=1.0,
                     help="multiplies the site's noise (sigma, sigma_z), in all three flights")
-    ap.add_argument("--plan", action="store_true",
-                    help="also plan the corridor in 3-D and fly the plan (the hand path's start)")
+    ap.add_argument("--no-plan", action="store_true",
+                    help="skip planning the corridor in 3-D and flying the plan")
     args = ap.parse_args()
     flat, tall = sites()
     ws = workspace_from_dict(tall)
@@ -188,8 +193,17 @@ def main() -> None:
           f"corridor in the plane)  {t2:.1f} s")
     print(f"  flat 3-D, 3-D tube   : {(flat_depth >= 0).mean():6.1%} inside   (one altitude, "
           f"{level[0, 2]:.2f} m; least depth {flat_depth.min():+.3f} m)")
-    if args.plan:
+    if not args.no_plan:
         print(f"  3-D plan, flown      : {planned(tall, xyz, args.runs, args.seed, noise)}")
+        # the flight issue's own corridor: 0.8 m wide at 2 m, its band +-0.4 m (less the
+        # tube, 0.12 m), thinner than the site's 0.5 m layers
+        thin = copy.deepcopy(tall)
+        thin["inspections"][0].update({"width": 0.8, "standoff": 2.0})
+        txy = midline(thin)
+        tz = conductor_z(workspace_from_dict(thin), txy) + 3.0
+        t0 = time.perf_counter()
+        line = planned(thin, np.c_[txy, tz], args.runs, args.seed, noise)
+        print(f"  3-D plan, 0.8 m band : {line}  {time.perf_counter() - t0:.1f} s")
 
 
 if __name__ == "__main__":

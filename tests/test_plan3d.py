@@ -51,8 +51,10 @@ def _digest(data: bytes) -> str:
 
 @pytest.mark.parametrize("name", ["paper_fig1", "towers", "powerline", "patrol3",
                                   "substation"])
-def test_2d_plans_unchanged(cli, name: str) -> None:
-    run = cli("plan", ROOT / "workspaces" / f"{name}.yaml", "--json")
+def test_2d_plans_unchanged(cli_subprocess, name: str) -> None:
+    # a fresh process each: where lassos tie, the one returned follows the automaton's shape,
+    # which Spot's formula cache makes depend on what the process translated before
+    run = cli_subprocess("plan", ROOT / "workspaces" / f"{name}.yaml", "--json")
     assert run.returncode == 0, run.stderr
     data = json.loads(run.stdout)
     data.pop("timings")
@@ -61,10 +63,10 @@ def test_2d_plans_unchanged(cli, name: str) -> None:
     assert _digest(json.dumps(data, sort_keys=True).encode()) == BEFORE[name]
 
 
-def test_2d_mission_files_unchanged(cli, tmp_path) -> None:
+def test_2d_mission_files_unchanged(cli_subprocess, tmp_path) -> None:
     for suffix in ("plan", "waypoints", "geojson", "kml", "csv"):
         out = tmp_path / f"m.{suffix}"
-        run = cli("plan", ROOT / "workspaces" / "towers.yaml", "-o", out)
+        run = cli_subprocess("plan", ROOT / "workspaces" / "towers.yaml", "-o", out)
         assert run.returncode == 0, run.stderr
         assert _digest(out.read_bytes()) == BEFORE[f"towers.{suffix}"], suffix
 
@@ -188,10 +190,14 @@ def test_3d_mission_files_carry_each_altitude(cli, tmp_path, suffix: str) -> Non
     run = cli("plan", site, "-o", out, "--json")
     assert run.returncode == 0, run.stderr
     zs = [w["z"] for w in json.loads(run.stdout)["waypoints"]]
+    way = json.loads(run.stdout).get("ending", {}).get("heights", [])
     ground = CROSS["origin"]["alt"]
     if suffix == "waypoints":
         rows = [r.split("\t") for r in out.read_text().splitlines()[1:]]
         got = [float(r[10]) for r in rows if r[3] == "16" and r[2] == "3"]
+        # after the waypoints, the way home at its own heights
+        assert got[len(zs):] == pytest.approx(way, abs=1e-3)
+        got = got[:len(zs)]
     elif suffix == "geojson":
         feats = json.loads(out.read_text())["features"]
         got = [f["geometry"]["coordinates"][2] - ground for f in feats
@@ -214,7 +220,7 @@ def test_3d_mission_files_carry_each_altitude(cli, tmp_path, suffix: str) -> Non
 
         text = zipfile.ZipFile(out).read("wpmz/waylines.wpml").decode()
         got = [float(v) for v in re.findall(r"<wpml:executeHeight>([^<]+)<", text)]
-        assert got and set(got) <= set(zs) and max(got) == max(zs)
+        assert got and set(got) <= set(zs) | set(way) and max(got) == max(zs + way)
         return
     assert got == pytest.approx(zs, abs=1e-3)
     assert max(zs) > min(zs)  # the plan climbs: the heights are the waypoints' own
@@ -265,3 +271,118 @@ def test_shipped_line_crossing_climbs_over_the_conductor() -> None:
     flat["lines"] = [{k: line[k] for k in ("name", "points", "clearance")}]
     flat["obstacles"] = [{k: v for k, v in o.items() if k != "height"} for o in site["obstacles"]]
     assert plan(workspace_from_dict(flat, "<flat>")).classification == "infeasible"
+
+
+HEDGE_WALL = {"bounds": {"x": [0, 10], "y": [0, 4]}, "grid": {"resolution": 0.5},
+              "origin": {"lat": 47.3977, "lon": 8.5456, "alt": 488.0},
+              "start": {"x": 1.0, "y": 2.0, "z": 1.0},
+              "altitude": {"min": 1, "max": 5, "resolution": 0.5},
+              "obstacles": [{"name": "hedge", "polygon": [[4.5, 0], [5.5, 0], [5.5, 4],
+                                                          [4.5, 4]],
+                             "safety_buffer": 0.3, "height": 2.0}],
+              "regions": [{"name": "goal", "rect": {"min": [8, 1], "max": [9.5, 3]},
+                           "z": [0.5, 1.6]}],
+              "spec": "G !obs & F goal"}
+
+
+@pytest.mark.parametrize("end", ["auto", "rtl"])
+def test_3d_way_home_climbs_over_the_hedge(end: str) -> None:
+    """A hedge 2 m tall across the whole site between the goal (low, 0.5-1.6 m) and home:
+    the way home must climb over it. It is found (rtl), ends at home at the start's
+    height, rises above the hedge's top, and keeps the safety radius: recomputed here on
+    dense samples by shapely's plan distance to the hedge and the height gap over its
+    top."""
+    import shapely
+
+    from ltlplan.planning.ending import plan_ending
+
+    ws = workspace_from_dict(HEDGE_WALL)
+    r = plan(ws)
+    assert r.classification == "feasible"
+    e = plan_ending(r, end, ws.start[:2])
+    assert e.kind == "rtl", e.warnings
+    assert len(e.heights) == len(e.waypoints)
+    assert e.waypoints[-1] == (1.0, 2.0) and e.heights[-1] == pytest.approx(1.0)
+    last = r.waypoints[-1]
+    way = np.array([(last.x, last.y, last.z),
+                    *((x, y, z) for (x, y), z in zip(e.waypoints, e.heights))])
+    assert way[:, 2].max() > 2.0
+    dense = np.vstack([np.linspace(a, b, 400) for a, b in itertools.pairwise(way)])
+    hedge = shapely.Polygon(HEDGE_WALL["obstacles"][0]["polygon"])
+    plan_gap = shapely.distance(hedge, shapely.points(dense[:, :2]))
+    gap = np.hypot(plan_gap, np.maximum(0.0, dense[:, 2] - 2.0))
+    assert gap.min() >= ws.obstacles[0].safety_radius
+
+
+def test_3d_way_home_written_at_its_altitudes(cli, tmp_path) -> None:
+    """The written WPL file (read back here by its columns) flies the way home after the
+    mission's waypoints at each of its points' own altitude, the climb over the hedge
+    included."""
+    from ltlplan.planning.ending import plan_ending
+
+    site = tmp_path / "wall.yaml"
+    site.write_text(yaml.safe_dump(HEDGE_WALL))
+    out = tmp_path / "m.waypoints"
+    run = cli("plan", site, "-o", out, "--end", "rtl")
+    assert run.returncode == 0, run.stderr
+    ws = workspace_from_dict(HEDGE_WALL)
+    e = plan_ending(plan(ws), "rtl", ws.start[:2])
+    rows = [r.split("\t") for r in out.read_text().splitlines()[1:]]
+    nav = [float(r[10]) for r in rows if r[3] == "16" and r[2] == "3"]
+    assert nav[-len(e.heights):] == pytest.approx(list(e.heights), abs=1e-3)
+    assert any(r[3] == "20" for r in rows)  # the RTL item after the way home
+
+
+def test_memory_guard_prices_the_relaxed_voxel_product() -> None:
+    """The relaxed search's CSR product on voxels: its edges, built here, are within the
+    guard's bound (voxel moves x automaton states per product state), and a budget that
+    the plane's pricing would pass but the bound does not is refused in one line, before
+    anything is built."""
+    from ltlplan.exceptions import InputError
+    from ltlplan.planning.resources import check_resources, csr_moves, estimate_bytes
+    from ltlplan.spec.automaton import buchi
+    from ltlplan.transys.grid3d import build_grid3d
+    from ltlplan.transys.product import build_product
+
+    ws = workspace_from_dict(HEDGE, "<hedge>")
+    automaton = buchi("G !obs & F goal")
+    q = automaton.num_states
+    grid = build_grid3d(ws, True)
+    product = build_product(grid, automaton)
+    assert product.csr.nnz <= grid.num_cells * q * (csr_moves(ws, q, True) + 1)
+    cells = grid.num_cells
+    budget = estimate_bytes(cells, q, csr_moves(ws, q, True), True) - 1
+    assert estimate_bytes(cells, q, ws.connectivity, True) <= budget
+    with pytest.raises(InputError) as err:
+        check_resources(ws, q, budget, relaxed=True)
+    assert "\n" not in str(err.value) and "layers" in str(err.value)
+    check_resources(ws, q, budget)  # the search proper (not relaxed) fits
+
+
+def test_thin_sagging_corridor_planned_inside_its_band() -> None:
+    """A 1 m corridor 1 m above a conductor sagging 2 m over 20 m, layers 0.5 m apart as
+    given (the band less the tube holds none): planned feasible, and every point of the
+    flown path from the start to the corridor's end, sampled every 5 cm, lies in the
+    corridor's prism and band (region_depth >= 0): the layers the planner picks hold the
+    band and the 3-D shortcuts do not cut the catenary's chord out of it."""
+    from ltlplan.geometry.solids import region_depth
+
+    data = {"bounds": {"x": [0, 20], "y": [0, 8]}, "grid": {"resolution": 0.25},
+            "altitude": {"min": 10, "max": 15, "resolution": 0.5},
+            "lines": [{"name": "l", "points": [[0, 4], [20, 4]], "clearance": 1,
+                       "heights": [12, 12], "sag": 2, "crossing": "allowed"}],
+            "inspections": [{"name": "span", "line": "l", "from": 0.1, "to": 0.9,
+                             "standoff": 2.5, "side": "right", "width": 1.0, "offset": 1}],
+            "spec": "G !obs & F (span_start & (span U span_end))"}
+    probe = workspace_from_dict({**data, "start": {"x": 1, "y": 1}}, "<thin>")
+    span = next(r for r in probe.regions if r.name == "span")
+    # the start inside the corridor, at its band's centre there (2.6 m along the line)
+    data["start"] = {"x": 2.6, "y": 1.5, "z": float(np.interp(2.6, *np.array(
+        span.z_profile).T))}
+    ws = workspace_from_dict(data, "<thin>")
+    r = plan(ws)
+    assert r.classification == "feasible", r.reason
+    pts = np.array([ws.start3, *((w.x, w.y, w.z) for w in r.waypoints)])
+    dense = np.vstack([np.linspace(a, b, max(2, int(np.linalg.norm(b - a) / 0.05) + 1))
+                       for a, b in itertools.pairwise(pts)])
+    assert region_depth(span, dense).min() >= 0
