@@ -73,8 +73,10 @@ def test_an_imported_lines_plan_figure_is_readable(tmp_path):
     from ltlplan.planning import plan
 
     ws = _imported("line_1500m.osm", tmp_path)
-    result = plan(ws)
-    assert result.waypoints
+    # the far tower's photo and home: a plan the length of the line, out and back, at a
+    # third of the product of the photograph-every-tower spec (test_gis_import plans that)
+    result = plan(ws, formula="G !obs & F (photo_tower_6 & F base)")
+    assert result.waypoints and result.classification == "feasible"
     _check_figure(plan_figure(result), ws)
 
 
