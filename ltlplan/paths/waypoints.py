@@ -123,6 +123,12 @@ def simplify(
     >>> simplify(ws, [(0.5, 0.5), (1.5, 0.5), (2.5, 0.5), (3.5, 0.5)], [()] * 4)
     [0, 3]
     """
+    return _shortcut(points, labels, lambda: _SegmentCheck(ws, relaxed))
+
+
+def _shortcut(points, labels, make_check) -> list[int]:
+    """The indices :func:`greedy_shortcut` keeps of ``points``, a run of equal ``labels``
+    never cut short, legs judged by the segment check ``make_check()`` builds."""
     n = len(points)
     if n == 0:
         return []
@@ -130,7 +136,7 @@ def simplify(
     for k in range(n - 2, -1, -1):
         if labels[k] == labels[k + 1]:
             run_end[k] = run_end[k + 1]
-    segment_ok = _SegmentCheck(ws, relaxed)
+    segment_ok = make_check()
     pts = np.asarray(points, dtype=float)
     return greedy_shortcut(n, lambda i, js: segment_ok(pts[i], pts[js], labels[i]), run_end)
 
@@ -296,13 +302,4 @@ def run_waypoints3(
 def simplify3(ws: Workspace, points, labels, relaxed: bool = False) -> list[int]:
     """Return the indices of 3-D ``points`` to keep as waypoints: :func:`simplify` with the
     3-D segment check."""
-    n = len(points)
-    if n == 0:
-        return []
-    run_end = list(range(n))
-    for k in range(n - 2, -1, -1):
-        if labels[k] == labels[k + 1]:
-            run_end[k] = run_end[k + 1]
-    segment_ok = _SegmentCheck3(ws, relaxed)
-    pts = np.asarray(points, dtype=float)
-    return greedy_shortcut(n, lambda i, js: segment_ok(pts[i], pts[js], labels[i]), run_end)
+    return _shortcut(points, labels, lambda: _SegmentCheck3(ws, relaxed))
