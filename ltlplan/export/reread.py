@@ -59,7 +59,9 @@ def _qgc(text: str, origin: Origin, n: int) -> ReadBack:
                     tuple(float(p[6]) for p in wps))
 
 
-def _wpl(text: str, origin: Origin, n: int) -> ReadBack:
+def wpl_items(text: str) -> list:
+    """Return the mission items of a WPL text as pymavlink's loader reads them (it reads
+    only files)."""
     from pymavlink import mavwp
 
     fd, name = tempfile.mkstemp(suffix=".waypoints")
@@ -70,8 +72,12 @@ def _wpl(text: str, origin: Origin, n: int) -> ReadBack:
         loader.load(name)
     finally:
         os.unlink(name)
-    wps = [loader.wp(i) for i in range(1, loader.count())
-           if loader.wp(i).command == CMD_NAV_WAYPOINT]
+    return [loader.wp(i) for i in range(loader.count())]
+
+
+def _wpl(text: str, origin: Origin, n: int) -> ReadBack:
+    items = wpl_items(text)
+    wps = [w for w in items[1:] if w.command == CMD_NAV_WAYPOINT]
     pts = _local(origin, [(w.x, w.y) for w in wps])
     return ReadBack(pts[:n], pts[n:], tuple(float(w.param2) for w in wps),
                     tuple(float(w.z) for w in wps))

@@ -294,20 +294,9 @@ def read_sortie(fmt: str, text: str | bytes, origin) -> tuple[list, float, int]:
 
 
 def _wpl_counts(text: str) -> tuple[float, int]:
-    import os
-    import tempfile
+    from ltlplan.export.reread import wpl_items
 
-    from pymavlink import mavwp
-
-    fd, name = tempfile.mkstemp(suffix=".waypoints")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        loader = mavwp.MAVWPLoader()
-        loader.load(name)
-    finally:
-        os.unlink(name)
-    items = [loader.wp(i) for i in range(loader.count())]
+    items = wpl_items(text)
     return (sum(float(w.param1) for w in items if w.command == CMD_NAV_LOITER_TIME),
             sum(int(w.param3) for w in items if w.command == CMD_IMAGE_START_CAPTURE))
 
