@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import TypeVar
 
 import numpy as np
 import shapely
@@ -21,6 +22,8 @@ from ltlplan.interfaces import spot as spot_tool
 from ltlplan.paths.lasso import LassoPath
 from ltlplan.spec.automaton import Automaton
 from ltlplan.workspace import Workspace
+
+V = TypeVar("V", bound="Verification")  # a verification class: 2-D, or 3-D's subclass
 
 __all__ = [
     "Clearance", "MarginEntry", "Verification", "lasso_letters", "letter_runs",
@@ -442,12 +445,20 @@ the path's label word is not accepted by the formula")
     path = LassoPath(start, tuple(prefix), tuple(suffix)).lap()
     kept = tuple(o for o in ws.obstacles if o.name not in exempt)
     clear = path_clearance(replace(ws, obstacles=kept) if exempt else ws, path)
+    return verification_of(Verification, ws, clear, relaxed, word=word,
+                           required=float(required), letters=(tuple(pre), tuple(cycle)),
+                           margins=tuple(margin_entries(ws, path)), path=tuple(path),
+                           tube=float(tube), aps=region_depths(ws, path, polarity),
+                           shallow=shallow)
+
+
+def verification_of(cls: type[V], ws: Workspace, clear: Clearance, relaxed: bool,
+                    **fields) -> V:
+    """Return the verification ``cls`` (2-D or 3-D) of a path whose clearance is ``clear``:
+    the obstacle and leg that decide it (the physical radii's when ``relaxed``), whether
+    that obstacle is a line, and the other ``fields`` as given."""
     name, leg = ((clear.physical_obstacle, clear.physical_leg) if relaxed
                  else (clear.obstacle, clear.leg))
     lines = {o.name for o in ws.obstacles if o.is_line}
-    return Verification(word=word, clearance=clear.value, physical_clearance=clear.physical,
-                        nearest=name, leg=leg, required=float(required),
-                        letters=(tuple(pre), tuple(cycle)),
-                        margins=tuple(margin_entries(ws, path)), relaxed=relaxed,
-                        path=tuple(path), nearest_is_line=name in lines, tube=float(tube),
-                        aps=region_depths(ws, path, polarity), shallow=shallow)
+    return cls(clearance=clear.value, physical_clearance=clear.physical, nearest=name,
+               leg=leg, relaxed=relaxed, nearest_is_line=name in lines, **fields)

@@ -38,7 +38,13 @@ import shapely
 from ltlplan.geometry import OBS, Disc
 from ltlplan.geometry.labels import shrunk_shape, tube_regions
 from ltlplan.geometry.solids import band_depth, region_depth, region_solid, solids_of
-from ltlplan.paths.verify import Clearance, MarginEntry, Verification, word_accepted
+from ltlplan.paths.verify import (
+    Clearance,
+    MarginEntry,
+    Verification,
+    verification_of,
+    word_accepted,
+)
 from ltlplan.workspace import Workspace
 
 __all__ = ["Verification3D", "lasso_letters3d", "path_clearance3d", "path_letters3d",
@@ -456,16 +462,11 @@ def verify_lasso3d(ws: Workspace, automaton_or_formula, start, prefix, suffix,
         shallow = tuple(name for name in shallow if needed(name))
     path = _lap(start, prefix, suffix)
     clear = path_clearance3d(ws, path, exempt)
-    name, leg = ((clear.physical_obstacle, clear.physical_leg) if relaxed
-                 else (clear.obstacle, clear.leg))
-    lines = {o.name for o in ws.obstacles if o.is_line}
-    return Verification3D(word=word, clearance=clear.value, physical_clearance=clear.physical,
-                          nearest=name, leg=leg, required=float(required),
-                          letters=(tuple(pre), tuple(cycle)),
-                          margins=tuple(_margins(ws, path)), relaxed=relaxed,
-                          path=tuple(tuple(map(float, p)) for p in path),
-                          nearest_is_line=name in lines, tube=float(tube),
-                          aps=region_depths3d(ws, path, polarity), shallow=shallow)
+    return verification_of(Verification3D, ws, clear, relaxed, word=word,
+                           required=float(required), letters=(tuple(pre), tuple(cycle)),
+                           margins=tuple(_margins(ws, path)),
+                           path=tuple(tuple(map(float, p)) for p in path), tube=float(tube),
+                           aps=region_depths3d(ws, path, polarity), shallow=shallow)
 
 
 def _shallow(ws: Workspace, start, prefix, suffix, letters, polarity, tube: float

@@ -155,6 +155,21 @@ def _run_points(ws: Workspace, grid: GridTS, num_q: int, states, relaxed: bool
     return tuple(RunPoint(float(x), float(y), lbl) for (x, y), lbl in zip(xy, labels))
 
 
+def attempt_grid(mission: Mission, planned: Workspace, grid_of: GridOf, relaxed: bool,
+                 progress: Progress = silent) -> tuple[GridTS, np.ndarray | None, str]:
+    """Return an attempt's grid ``grid_of(relaxed)``, with physical radii the margin cells
+    (safety-radius cells of the obstacles the formula keeps away from), and the stage's
+    wording (its radii and resolution); ``progress("grid ...")`` is called first."""
+    what = f"{', physical radii' if relaxed else ''} at {planned.resolution:g} m"
+    progress("grid" + what)
+    grid = grid_of(relaxed)
+    margin = None
+    if relaxed:
+        kept_away = [o.name for o in planned.obstacles if o.name not in mission.targets]
+        margin = margin_cells(grid_of(False), grid, kept_away)
+    return grid, margin, what
+
+
 def attempt(mission: Mission, planned: Workspace, grid_of: GridOf, relaxed: bool,
             progress: Progress = silent, backend: str | None = None,
             tubed: Workspace | None = None) -> Attempt:
@@ -166,13 +181,7 @@ def attempt(mission: Mission, planned: Workspace, grid_of: GridOf, relaxed: bool
     ``mission.bare``. ``progress(stage)`` is called as each stage starts."""
     if mission.search is not None:
         return mission.search(mission, planned, grid_of, relaxed, progress, tubed)
-    what = f"{', physical radii' if relaxed else ''} at {planned.resolution:g} m"
-    progress("grid" + what)
-    grid = grid_of(relaxed)
-    margin = None
-    if relaxed:
-        kept_away = [o.name for o in planned.obstacles if o.name not in mission.targets]
-        margin = margin_cells(grid_of(False), grid, kept_away)
+    grid, margin, what = attempt_grid(mission, planned, grid_of, relaxed, progress)
     name = (backend_for(grid.num_cells, mission.automaton.num_states, relaxed)
             if relaxed or backend is None else backend)
     if (grid.nz > 1 and backend is None and name == "csr"):

@@ -26,7 +26,7 @@ from ltlplan.paths.verify import (
     word_accepted,
 )
 from ltlplan.paths.waypoints import Waypoint, run_waypoints
-from ltlplan.planning.attempt import Attempt, _run_points, margin_cells
+from ltlplan.planning.attempt import Attempt, _run_points, attempt_grid
 from ltlplan.synth.lasso import Lasso, MarginLasso
 from ltlplan.synth.search import SearchStats, find_lasso
 from ltlplan.synth.sorties import (
@@ -481,13 +481,7 @@ def inspection_search(objective: str):
 
     def search(mission, planned: Workspace, grid_of, relaxed: bool, progress,
                tubed: Workspace | None = None) -> InspectionAttempt:
-        what = f"{', physical radii' if relaxed else ''} at {planned.resolution:g} m"
-        progress("grid" + what)
-        grid = grid_of(relaxed)
-        margin = None
-        if relaxed:
-            kept_away = [o.name for o in planned.obstacles if o.name not in mission.targets]
-            margin = margin_cells(grid_of(False), grid, kept_away)
+        grid, margin, what = attempt_grid(mission, planned, grid_of, relaxed, progress)
         progress("search" + what)
         aps = set(spot_tool.formula_aps(mission.formula))
         if mission.bare.battery is not None:
